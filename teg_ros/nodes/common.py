@@ -652,6 +652,16 @@ PROFILE_DIR_ENV = "TEG_ROS_PROFILE_DIR"
 EXECUTOR_ENV = "TEG_ROS_EXECUTOR"
 
 
+def _sim_clock_subscriptions(nodes) -> list:
+    """The /clock subscriptions of the nodes' time sources (use_sim_time)."""
+    out = []
+    for n in nodes:
+        sub = getattr(getattr(n, "_time_source", None), "_clock_sub", None)
+        if sub is not None:
+            out.append(sub)
+    return out
+
+
 def spin_lean(nodes, context=None, max_wait_s: float = 0.5, after_wake=()) -> None:
     """Spin ``nodes`` as rclpy's SingleThreadedExecutor does -- one thread, one callback at
     a time, per node its ready timers, then subscriptions, guard conditions and services
@@ -664,7 +674,11 @@ def spin_lean(nodes, context=None, max_wait_s: float = 0.5, after_wake=()) -> No
     wake-up. QoS event handlers (waitables: incompatible-QoS warnings) and clients are not
     served; the nodes of the graph have neither of use. ``after_wake`` callables run once
     every ready entity of a wake-up is handled (a step node computes then, over all the
-    messages it took, instead of once per callback). It returns never; it raises
+    messages it took, instead of once per callback). The time source's /clock
+    subscription (use_sim_time) is not in the wait set: a /clock alone wakes no one (it
+    costs a wake-up per node per step); each wake-up first takes the newest /clock that has
+    arrived (depth 1, as rclpy's time source keeps it), so the node's ROS time is that of
+    the player's latest step when it computes. It returns never; it raises
     ExternalShutdownException when the context is shut down (SIGTERM, rclpy.shutdown) and
     lets KeyboardInterrupt (SIGINT) and a callback's exception through, as spin() does."""
     from rclpy.executors import ExternalShutdownException
@@ -685,14 +699,17 @@ def spin_lean(nodes, context=None, max_wait_s: float = 0.5, after_wake=()) -> No
                 raise ExternalShutdownException()
             # the entity lists of the nodes (Node keeps them as plain lists)
             subs, timers, guards, services = [], [], [], []
+            clock_subs = _sim_clock_subscriptions(nodes)
             for n in nodes:
-                subs += n._subscriptions
+                subs += [x for x in n._subscriptions if x not in clock_subs]
                 timers += n._timers
                 guards += n._guards
                 services += n._services
-            new_key = tuple(map(id, subs)), tuple(map(id, timers)), tuple(map(id, guards)), tuple(map(id, services))
+            new_key = (tuple(map(id, subs)), tuple(map(id, timers)), tuple(map(id, guards)), tuple(map(id, services)),
+                       tuple(map(id, clock_subs)))
             if new_key != key:
                 key = new_key
+                clock_takes = [(x.handle, x.msg_type, x.callback) for x in clock_subs]
                 wait_set = _rclpy.WaitSet(len(subs), len(guards) + 1, len(timers), 0, len(services), 0,
                                           context.handle)
                 sub_handles = [x.handle for x in subs]
@@ -703,7 +720,7 @@ def spin_lean(nodes, context=None, max_wait_s: float = 0.5, after_wake=()) -> No
                 order = []
                 for n in nodes:
                     order += [("timer", t, t.handle, t.handle.pointer) for t in n._timers]
-                    order += [("sub", x, x.handle, x.handle.pointer) for x in n._subscriptions]
+                    order += [("sub", x, x.handle, x.handle.pointer) for x in n._subscriptions if x not in clock_subs]
                     order += [("guard", g, g.handle, g.handle.pointer) for g in n._guards]
                     order += [("service", v, v.handle, v.handle.pointer) for v in n._services]
             wait_set.clear_entities()
@@ -718,6 +735,11 @@ def spin_lean(nodes, context=None, max_wait_s: float = 0.5, after_wake=()) -> No
             wait_set.wait(max_wait_ns)
             if not context.ok():
                 raise ExternalShutdownException()
+            # the simulated time first: the newest /clock that has arrived (depth 1)
+            for h, msg_type, callback in clock_takes:
+                got = h.take_message(msg_type, False)
+                if got is not None:
+                    callback(got[0])
             ready = set(wait_set.get_ready_entities("subscription"))
             if timers:
                 ready.update(wait_set.get_ready_entities("timer"))

@@ -1,0 +1,71 @@
+"""spin_lean and simulated time: a node with use_sim_time follows /clock, yet a /clock alone
+does not wake it (its time source's subscription is taken at each wake-up instead).
+
+A real node process (tests/helpers/sim_clock_node.py) and this process's publishers of
+/clock and /probe, over Fast DDS.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+HELPER = Path(__file__).resolve().parent / "helpers" / "sim_clock_node.py"
+
+
+@pytest.fixture
+def probe_node(isolated_ros_env):
+    proc = subprocess.Popen([sys.executable, str(HELPER), "--count", "4"], env=isolated_ros_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    yield proc
+    if proc.poll() is None:
+        proc.kill()
+    proc.wait()
+
+
+def test_sim_time_node_follows_clock_and_a_clock_alone_wakes_nothing(probe_node, ros_domain_id):
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import UInt64
+
+    from teg_ros.ros_env import qos_lossless
+
+    assert json.loads(probe_node.stdout.readline()) == {"ready": True}
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=ros_domain_id, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = rclpy.create_node("clock_source", context=ctx)
+        clock_pub = node.create_publisher(Clock, "/clock", qos_lossless())
+        probe_pub = node.create_publisher(UInt64, "/probe", qos_lossless())
+        deadline = time.monotonic() + 20
+        while (clock_pub.get_subscription_count() < 1 or probe_pub.get_subscription_count() < 1) \
+                and time.monotonic() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.5)  # the reader side matches too
+        expected = []
+        for k in range(1, 5):
+            # a burst of /clock alone (each would be a wake-up if /clock woke the node) ...
+            for j in range(40):
+                msg = Clock()
+                msg.clock.sec, msg.clock.nanosec = k, j * 1000
+                clock_pub.publish(msg)
+                time.sleep(0.002)
+            time.sleep(0.1)
+            # ... then a probe: the node must see the newest of them
+            probe_pub.publish(UInt64(data=k))
+            expected.append({"data": k, "now_ns": k * 1_000_000_000 + 39 * 1000})
+            time.sleep(0.1)
+        out, _ = probe_node.communicate(timeout=20)
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    lines = [json.loads(x) for x in out.splitlines() if x.startswith("{")]
+    assert lines[:4] == expected, out
+    # 4 probes, and some 30 s waits that time out: far fewer than the 160 /clock messages
+    assert lines[4]["wakes"] <= 10, out
