@@ -30,6 +30,63 @@ DATA_TOPICS = tuple(s.topic for s in msgs.TOPICS if s.topic not in ("/clock", "/
 _STAMP = struct.Struct("<iI")
 
 
+# an MCAP Message record's head: opcode 0x05, record length, channel id, sequence (0, as
+# rosbags writes it), log time, publish time
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+_MESSAGE_FIXED = _MESSAGE_HEAD.size - 9
+_CHUNK_LIMIT = 2**20  # rosbags' own: it closes a chunk past 1 MiB
+
+
+class MessageWriter:
+    """``writer.write(conn, ...)`` of a rosbags MCAP Writer without compression, for one
+    connection, at a fraction of its cost per message: the same bytes and the same
+    bookkeeping (counts, the writer's and the storage's time ranges, the chunk's message index), without its per-message
+    connection lookup and BytesIO (tests/test_recorder_writer.py holds it to rosbags' own
+    bytes). The chunk is read from the storage at each call: close_chunk replaces it."""
+
+    def __init__(self, writer, conn) -> None:
+        self.writer = writer
+        self.conn = conn
+        self.storage = writer.storage
+        self.cid = conn.id
+
+    def __call__(self, timestamp: int, data: bytes) -> None:
+        writer, storage, cid = self.writer, self.storage, self.cid
+        writer.counts[cid] += 1
+        if timestamp < writer.min_timestamp:
+            writer.min_timestamp = timestamp
+        if timestamp > writer.max_timestamp:
+            writer.max_timestamp = timestamp
+        if timestamp < storage.message_start_time:
+            storage.message_start_time = timestamp
+        if timestamp > storage.message_end_time:
+            storage.message_end_time = timestamp
+        storage.channel_stats[cid] += 1
+        chunk = storage.chunk
+        if timestamp < chunk.message_start_time:
+            chunk.message_start_time = timestamp
+        if timestamp > chunk.message_end_time:
+            chunk.message_end_time = timestamp
+        bio = chunk.bio
+        chunk.msgs[cid].append((timestamp, bio.tell()))
+        bio.write(_MESSAGE_HEAD.pack(0x05, _MESSAGE_FIXED + len(data), cid, 0, timestamp, timestamp))
+        bio.write(data)
+        if bio.tell() > _CHUNK_LIMIT:
+            storage.close_chunk()
+
+
+def message_writer(writer, conn):
+    """The fast per-connection write of :class:`MessageWriter` where the writer is the
+    uncompressed MCAP one it mirrors, else the writer's own ``write``."""
+    from rosbags.rosbag2 import CompressionMode
+    from rosbags.rosbag2.storage_mcap import McapWriter
+
+    if (isinstance(writer.storage, McapWriter) and writer.compression_mode == CompressionMode.NONE
+            and writer.storage.compression == ""):
+        return MessageWriter(writer, conn)
+    return lambda timestamp, data: writer.write(conn, timestamp, data)
+
+
 def stamp_ns(raw: bytes) -> int:
     """Nanoseconds of the leading builtin_interfaces/Time of a CDR message (its header)."""
     sec, nsec = _STAMP.unpack_from(raw, 4)
@@ -126,18 +183,18 @@ class Recorder:
 
     def _receiver(self, topic: str, conn):
         counts = self.counts
-        write = self.writer.write
+        write = message_writer(self.writer, conn)
 
         if topic == "/run_info":
             def receive(raw: bytes) -> None:
-                write(conn, stamp_ns(raw), raw)
+                write(stamp_ns(raw), raw)
                 counts[topic] += 1
                 info = msgs.typestore().deserialize_cdr(raw, "teg_msgs/msg/RunInfo")
                 self.n_steps = int(info.steps)
                 self.check()
         else:
             def receive(raw: bytes) -> None:
-                write(conn, stamp_ns(raw), raw)
+                write(stamp_ns(raw), raw)
                 counts[topic] += 1
                 if topic == "/fuel" and counts[topic] == self.n_steps:
                     self.check()
