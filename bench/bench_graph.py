@@ -181,6 +181,7 @@ def main() -> int:
     ap.add_argument("--rate", type=float, default=10.0)
     ap.add_argument("--relay-steps", type=int, default=5000)
     ap.add_argument("--skip-graph", action="store_true")
+    ap.add_argument("--skip-relay", action="store_true", help="the graph alone (no ratios)")
     args = ap.parse_args()
     if args.role:
         return relay_role(args)
@@ -189,7 +190,8 @@ def main() -> int:
     print(f"physics in-process ({args.cycle}, {args.rate:g} Hz): {out['physics_in_process']['steps_per_s']:.0f} "
           f"steps/s ({out['physics_in_process']['ms_per_step']:.3f} ms/step)", flush=True)
     out["load_avg_start"] = os.getloadavg()
-    for name, window in (("relay_pipelined", 32), ("relay_pipelined_128", 128), ("relay_lockstep", 1)):
+    relays = () if args.skip_relay else (("relay_pipelined", 32), ("relay_pipelined_128", 128), ("relay_lockstep", 1))
+    for name, window in relays:
         out[name] = relay_chain(args.relay_steps, window)
         print(f"bare 7-process rclpy relay chain, window {window}: {out[name]['steps_per_s']:.0f} steps/s", flush=True)
     if not args.skip_graph:
@@ -200,7 +202,9 @@ def main() -> int:
         print("  CPU ms per step by process after start-up: "
               + ", ".join(f"{k} {v}" for k, v in gr["cpu_ms_per_step"].items())
               + f"; total {sum(gr['cpu_ms_per_step'].values()):.2f} ms per step on {out['cpus']} CPUs")
-        for name in ("relay_pipelined", "relay_pipelined_128", "relay_lockstep"):
+        print("  CPU s of the start-up by process: " + ", ".join(f"{k} {v}" for k, v in gr["cpu_startup_s"].items())
+              + f"; total {sum(gr['cpu_startup_s'].values()):.2f} s")
+        for name, _ in relays:
             print(f"  ratio graph / relay chain ({name}): {gr['steps_per_s'] / out[name]['steps_per_s']:.2f} overall, "
                   f"{gr['steps_per_s_after_startup'] / out[name]['steps_per_s']:.2f} after start-up")
     out["load_avg_end"] = os.getloadavg()

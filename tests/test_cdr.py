@@ -78,3 +78,36 @@ def test_stamped_encoder_matches_fill(topic):
     assert deserialize_message(enc.encode(source, 4321, stamp), codec.cls) == expected
     ns = codec.decode(enc.encode(source, 4321, stamp))
     assert ns.step == 4321 and ns.header.stamp.sec == 12 and ns.header.stamp.nanosec == 300_000_000
+
+
+@pytest.mark.parametrize("topic", [spec.topic for spec in msgs.TOPICS if spec.topic not in ("/clock", "/run_info")])
+def test_generated_encoder_gives_the_plan_loop_bytes(topic):
+    """StampedEncoder.encode (generated, one struct) against encode_any (the plan loop) on
+    step results with attributes: 1-element arrays, numpy and Python scalars, missing fields."""
+    from types import SimpleNamespace
+
+    codec = codec_for(msg_class(topic))
+    enc = StampedEncoder(codec)
+    fields = [(p[0], c) for p, c in zip(codec.paths, codec.codes) if len(p) == 1 and p[0] != "step"]
+    rng = random.Random(topic)
+    for trial in range(40):
+        source = SimpleNamespace()
+        for f, code in fields:
+            if rng.random() < 0.1:
+                continue  # missing: its default
+            if code in "df":
+                v = rng.uniform(-1e5, 1e5)
+                v = rng.choice([np.array([v]), np.float64(v), v])
+            elif code == "?":
+                v = rng.random() < 0.5
+                v = rng.choice([np.array([v]), np.bool_(v), v])
+            elif code == "string":
+                v = rng.choice(["", "urban", "extra_urban"])
+            else:
+                v = rng.randint(0, 5)
+                v = rng.choice([np.array([v], dtype=np.int8), np.int64(v), v])
+            setattr(source, f, v)
+        step, stamp = rng.randrange(10**6), (rng.randrange(10**4), rng.randrange(10**9))
+        got = enc.encode(source, step, stamp)
+        assert got == enc.encode_any(source, step, stamp), trial
+        assert deserialize_message(got, codec.cls) == fill(msg_class(topic)(), source, step, stamp_msg(stamp))

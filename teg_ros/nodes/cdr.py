@@ -263,8 +263,70 @@ class StampedEncoder:
             else:
                 raise CodecUnavailable(f"{codec.cls.__name__}.{'.'.join(path)}: nested field not in a header")
         self._plan = tuple(self.slots)
+        self.encode = self._compile()
 
-    def encode(self, source: Any, step: int, stamp: tuple[int, int]) -> bytes:
+    def _flat_struct(self) -> struct.Struct | None:
+        """One struct for the whole message when its only strings are the constant empty
+        frame_id (its uint32 length 1 is packed, its NUL is a pad byte), else None. The
+        padding is the codec's own (each primitive aligned to its size, counted from the
+        end of the encapsulation header)."""
+        codec = self.codec
+        fmt, off = "<", 0
+        for kind, a, b in codec.segments:
+            if kind == _STRING:
+                if self.slots[a] != ("const", ""):
+                    return None
+                pad = -off % 4
+                fmt += "x" * pad + "Ix"
+                off += pad + 5
+                continue
+            for code in codec.codes[a:b]:
+                size = struct.calcsize("<" + code)
+                pad = -off % size
+                fmt += "x" * pad + code
+                off += pad + size
+        return struct.Struct(fmt)
+
+    def _compile(self):
+        """``encode`` generated from the plan (field names are ROS identifiers): for a step
+        result (attributes), one expression per field and one struct pack, instead of a loop
+        over the plan; a dict source takes the loop (:meth:`encode_any`)."""
+        flat = self._flat_struct()
+        lines = ["def encode(source, step, stamp):",
+                 "    if isinstance(source, dict):",
+                 "        return encode_any(source, step, stamp)"]
+        args = []
+        scope: dict[str, Any] = {"encode_any": self.encode_any, "ndarray": np.ndarray, "ENC": ENCAPSULATION}
+        for i, slot in enumerate(self._plan):
+            kind = slot[0]
+            if kind == "field":
+                _, name, conv, default = slot
+                scope[f"c{i}"], scope[f"d{i}"] = conv, default
+                lines.append(f"    v{i} = getattr(source, {name!r}, None)")
+                # a 1-element array gives its element, as fill() takes it
+                lines.append(f"    v{i} = d{i} if v{i} is None else c{i}(v{i}.item(0) if isinstance(v{i}, ndarray) "
+                             f"else v{i})")
+                args.append(f"v{i}")
+            elif kind == "stamp":
+                args.append(f"stamp[{slot[1]}]")
+            elif kind == "step":
+                args.append("int(step)")
+            elif flat is not None:  # the constant empty frame_id: its length
+                args.append("1")
+            else:
+                scope[f"k{i}"] = slot[1]
+                args.append(f"k{i}")
+        if flat is not None:
+            scope["pack"] = flat.pack
+            lines.append(f"    return ENC + pack({', '.join(args)})")
+        else:
+            scope["encode_values"] = self.codec.encode
+            lines.append(f"    return encode_values([{', '.join(args)}])")
+        exec("\n".join(lines) + "\n", scope)  # noqa: S102 - generated from field names
+        return scope["encode"]
+
+    def encode_any(self, source: Any, step: int, stamp: tuple[int, int]) -> bytes:
+        """``encode`` for any source, a dict or attributes (the reference of the generated one)."""
         get = source.get if isinstance(source, dict) else (lambda f, d=None: getattr(source, f, d))
         values = []
         append = values.append
