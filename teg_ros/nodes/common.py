@@ -652,6 +652,10 @@ PROFILE_DIR_ENV = "TEG_ROS_PROFILE_DIR"
 EXECUTOR_ENV = "TEG_ROS_EXECUTOR"
 
 
+def _entity_lists(node) -> tuple[list, list, list, list]:
+    return node._subscriptions, node._timers, node._guards, node._services
+
+
 def _sim_clock_subscriptions(nodes) -> list:
     """The /clock subscriptions of the nodes' time sources (use_sim_time)."""
     out = []
@@ -690,25 +694,25 @@ def spin_lean(nodes, context=None, max_wait_s: float = 0.5, after_wake=()) -> No
     sigint_gc = SignalHandlerGuardCondition(context)  # woken by SIGINT/SIGTERM
     max_wait_ns = int(max_wait_s * 1e9)
     take_bound = 256
-    key = None
+    snapshot = None
     wait_set = None
     order: list = []
     try:
         while True:
             if not context.ok():
                 raise ExternalShutdownException()
-            # the entity lists of the nodes (Node keeps them as plain lists)
-            subs, timers, guards, services = [], [], [], []
-            clock_subs = _sim_clock_subscriptions(nodes)
-            for n in nodes:
-                subs += [x for x in n._subscriptions if x not in clock_subs]
-                timers += n._timers
-                guards += n._guards
-                services += n._services
-            new_key = (tuple(map(id, subs)), tuple(map(id, timers)), tuple(map(id, guards)), tuple(map(id, services)),
-                       tuple(map(id, clock_subs)))
-            if new_key != key:
-                key = new_key
+            # the entity lists of the nodes (Node keeps them as plain lists): rebuilt only
+            # when one changed (a list compares its items by identity first)
+            if snapshot is None or any(cur != old for n, olds in zip(nodes, snapshot)
+                                       for cur, old in zip(_entity_lists(n), olds)):
+                snapshot = [tuple(list(x) for x in _entity_lists(n)) for n in nodes]
+                clock_subs = _sim_clock_subscriptions(nodes)
+                subs, timers, guards, services = [], [], [], []
+                for n in nodes:
+                    subs += [x for x in n._subscriptions if x not in clock_subs]
+                    timers += n._timers
+                    guards += n._guards
+                    services += n._services
                 clock_takes = [(x.handle, x.msg_type, x.callback) for x in clock_subs]
                 wait_set = _rclpy.WaitSet(len(subs), len(guards) + 1, len(timers), 0, len(services), 0,
                                           context.handle)
