@@ -167,6 +167,8 @@ class ChannelMap:
     def load(cls, path: str | Path) -> "ChannelMap":
         import yaml
 
+        from teg_ros import yamlio
+
         p = Path(path)
         try:
             text = p.read_text()
@@ -175,7 +177,7 @@ class ChannelMap:
         except OSError as exc:
             raise InputError(f"channel map {path}", f"cannot be read ({exc.strerror})", "") from None
         try:
-            data = yaml.safe_load(text)
+            data = yamlio.safe_load(text)
         except yaml.YAMLError as exc:
             raise InputError(f"channel map {path}", f"is not valid YAML: {exc}".replace("\n", " "), "") from None
         return cls.from_dict(data, str(path))

@@ -104,9 +104,11 @@ def load_launch_file(path: str | Path, base: GraphConfig | None = None) -> Graph
     """A GraphConfig from a YAML launch file (see config/launch/default.yaml)."""
     import yaml
 
+    from teg_ros import yamlio
+
     p = Path(path)
     try:
-        data = yaml.safe_load(p.read_text()) or {}
+        data = yamlio.safe_load(p.read_text()) or {}
     except FileNotFoundError:
         raise InputError(f"--launch {path}", "does not exist", "see config/launch/default.yaml") from None
     except yaml.YAMLError as exc:

@@ -21,6 +21,8 @@ from typing import Any, Iterable, Mapping
 
 import yaml
 
+from teg_ros import yamlio
+
 from teg_ros.errors import InputError
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -117,7 +119,7 @@ class ParameterSet:
 
     @classmethod
     def from_yaml(cls, text: str) -> "ParameterSet":
-        data = yaml.safe_load(text) or {}
+        data = yamlio.safe_load(text) or {}
         if not isinstance(data, dict):
             raise InputError("recorded parameters", "are not a mapping", "the bag's /run_info is damaged")
         return cls({n: Param(d.get("value"), d.get("unit", ""), d.get("source", ""), d.get("origin", ""))
@@ -206,7 +208,7 @@ def _read_yaml_cached(path_text: str, mtime_ns: int, size: int) -> dict:
     except FileNotFoundError:
         raise InputError(str(path), "does not exist", "restore it from the repository or pass --config-dir") from None
     try:
-        data = yaml.safe_load(text)
+        data = yamlio.safe_load(text)
     except yaml.YAMLError as exc:
         raise InputError(str(path), f"is not valid YAML: {exc}".replace("\n", " "), "fix the syntax") from None
     if data is None:
@@ -281,7 +283,7 @@ def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
             raise InputError(f"--set {item}", "is not of the form name=value", "e.g. --set vehicle.mass_kg=1540")
         name, text = item.split("=", 1)
         try:
-            out[name.strip()] = yaml.safe_load(text)
+            out[name.strip()] = yamlio.safe_load(text)
         except yaml.YAMLError:
             raise InputError(f"--set {item}", "has a value that is not valid YAML", "") from None
     return out

@@ -18,6 +18,8 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
+from teg_ros import yamlio
+
 from teg_ros.errors import InputError
 
 __all__ = [
@@ -390,7 +392,7 @@ def load_module_spec(path: str | Path | None = None) -> ModuleSpec:
     except OSError as exc:
         raise InputError(str(p), f"cannot read: {exc}", "check the path and permissions") from None
     try:
-        data = yaml.safe_load(text)
+        data = yamlio.safe_load(text)
     except yaml.YAMLError as exc:
         raise InputError(str(p), f"not valid YAML: {exc}", "fix the syntax") from None
     if not isinstance(data, Mapping):

@@ -217,3 +217,16 @@ def test_reference_car_is_table_a2(s1):
 
 def test_config_dir_is_the_repo_config():
     assert CONFIG_DIR == Path(__file__).resolve().parents[1] / "config"
+
+
+def test_the_c_yaml_loader_reads_every_config_file_as_pyyaml_does():
+    """teg_ros.yamlio parses with libyaml where it can: the same documents as yaml.safe_load."""
+    import yaml
+
+    from teg_ros import yamlio
+
+    files = sorted((Path(__file__).resolve().parent.parent / "config").rglob("*.yaml"))
+    assert len(files) > 10
+    for f in files:
+        text = f.read_text()
+        assert yamlio.safe_load(text) == yaml.safe_load(text), f
