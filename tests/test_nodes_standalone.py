@@ -154,3 +154,35 @@ def test_engine_node_computes_what_the_solver_computes(ament_exe, ros, cycle_fil
         assert m.torque_baseline_nm == one(eng.torque_baseline_nm)
         assert m.fuel_rate_baseline_kg_s == one(eng.fuel_rate_baseline_kg_s)
         assert m.engine_speed_rad_s == one(eng.engine_speed_rad_s)
+
+
+def test_node_reports_its_inputs_matched_only_once_they_are(ament_exe, ros, cycle_file, tmp_path):
+    """Under the launcher (READY_DIR_ENV) a node writes <name>.inputs once every input has a
+    publisher: the reader side of each link, which lets the publishers skip their settling."""
+    from teg_msgs.msg import EngineState
+
+    from teg_ros.nodes.common import INPUTS_SUFFIX, READY_DIR_ENV
+
+    env, node, ex = ros
+    ready = tmp_path / "ready"
+    ready.mkdir()
+    env = {**env, READY_DIR_ENV: str(ready)}
+    marker = ready / ("coolant" + INPUTS_SUFFIX)
+    proc = start(ament_exe("coolant"), env, "-r", "__node:=coolant", "-p", f"cycle:={cycle_file}",
+                 "-p", "min_subscribers:=0")
+    try:
+        deadline = time.monotonic() + TIMEOUT_S
+        while not (ready / "coolant").exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert (ready / "coolant").exists(), "the node never appeared"
+        time.sleep(1.0)  # its one input, /engine, has no publisher yet
+        assert not marker.exists()
+        pub = node.create_publisher(EngineState, "/engine", qos_lossless())
+        deadline = time.monotonic() + TIMEOUT_S
+        while not marker.exists() and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.02)
+        assert marker.exists()
+        node.destroy_publisher(pub)
+    finally:
+        log = stop(proc)
+    assert "Traceback" not in log, log

@@ -48,6 +48,8 @@ LAUNCHER_PID_ENV = "TEG_ROS_LAUNCHER_PID"
 #: as soon as its ROS node exists, before any set-up: the launcher knows at once that the
 #: node has appeared, without waiting for DDS discovery.
 READY_DIR_ENV = "TEG_ROS_READY_DIR"
+#: Suffix of the file a node writes there once all of its inputs are matched (watch_inputs).
+INPUTS_SUFFIX = ".inputs"
 
 TOPIC_TYPES = {spec.topic: spec.msg_type for spec in msgs.TOPICS}
 CONTRACT_SUBSCRIBERS = {spec.topic: len(spec.subscribers) for spec in msgs.TOPICS}
@@ -229,6 +231,31 @@ def probe_kinds(ctx: RunContext, topics=_CHAIN) -> Kinds:
     return Kinds(makers)
 
 
+_KIND_DTYPES = {"double": np.float64, "float64": np.float64, "boolean": np.bool_, "bool": np.bool_}
+
+
+def message_kinds(topics) -> Kinds:
+    """The kinds of :func:`probe_kinds` read off the message types instead of a probe run:
+    a step of one variant carries (1,) arrays -- float64 for a double, bool for a boolean,
+    int64 for an integer. A node needs no physics kernel but its own to know them (the
+    probe loads every kernel up to its inputs, ~0.3 s of CPU per node at start-up);
+    tests/test_nodes_standalone.py holds them to the probe's on every topic of the chain."""
+    makers: dict[str, dict[str, Callable[[Any], Any]]] = {}
+    for topic in topics:
+        if topic not in _CHAIN:
+            continue
+        out = {}
+        for field, ros_type in msg_class(topic).get_fields_and_field_types().items():
+            if field in ("header", "step"):
+                continue
+            dtype = _KIND_DTYPES.get(ros_type, np.int64 if "int" in ros_type else None)
+            if dtype is None:
+                raise TegRosError(f"{topic}.{field}: no step kind for ROS type {ros_type}")
+            out[field] = _maker(np.zeros(1, dtype=dtype))
+        makers[topic] = out
+    return Kinds(makers)
+
+
 def warm_up(ctx: RunContext) -> None:
     """One step of every step function in this process: compiles (and caches on disk) the
     physics kernels once, before the nodes start, instead of in every node at once."""
@@ -326,7 +353,7 @@ class LosslessPublisher:
         if self._matched():
             if self.matched_since is None:
                 self.matched_since = now
-            if now - self.matched_since >= self.settle_s:
+            if now - self.matched_since >= self.settle_s or self._readers_confirmed():
                 self.ready = True
         else:
             self.matched_since = None
@@ -339,6 +366,17 @@ class LosslessPublisher:
             return True
         present = {info.node_name for info in self.node.get_subscriptions_info_by_topic(self.topic)}
         return self.need_names <= present
+
+    def _readers_confirmed(self) -> bool:
+        """Every contract subscriber node has said that its readers matched their writers
+        (:func:`watch_inputs`, under the launcher): the reader side of the link, which the
+        settling time otherwise stands in for."""
+        import os
+
+        ready_dir = os.environ.get(READY_DIR_ENV)
+        if not ready_dir or not self.need_names:
+            return False
+        return all(os.path.exists(os.path.join(ready_dir, name + INPUTS_SUFFIX)) for name in self.need_names)
 
     def wait_for_subscribers(self) -> None:
         deadline = time.monotonic() + self.startup_timeout_s
@@ -379,6 +417,35 @@ def watch_readiness(node, pubs) -> None:
             timer.cancel()
 
     timer = node.create_timer(0.02, tick, clock=_steady_clock())
+
+
+def watch_inputs(node) -> None:
+    """Under the launcher (READY_DIR_ENV set): write ``<ready dir>/<node>.inputs`` once every
+    subscription of the node (its time source's /clock aside) has matched a publisher, so
+    that the publishers of the graph know their readers are matched on the reader side
+    too (LosslessPublisher) and need not wait out their settling time. Polled every 10 ms."""
+    import os
+
+    ready_dir = os.environ.get(READY_DIR_ENV)
+    if not ready_dir:
+        return
+    timer = None
+
+    def tick() -> None:
+        clock_subs = _sim_clock_subscriptions([node])
+        subs = [x for x in node._subscriptions if x not in clock_subs]
+        if not subs or any(x.get_publisher_count() < 1 for x in subs):
+            return
+        path = os.path.join(ready_dir, node.get_name() + INPUTS_SUFFIX)
+        try:
+            with open(path + ".tmp", "w") as f:
+                f.write(str(os.getpid()))
+            os.replace(path + ".tmp", path)
+        except OSError as exc:  # the publishers then settle for settle_s, as without a launcher
+            node.get_logger().warning(f"cannot report matched inputs in {ready_dir}: {exc}")
+        timer.cancel()
+
+    timer = node.create_timer(0.01, tick, clock=_steady_clock())
 
 
 def take_one(sub):
@@ -535,7 +602,7 @@ class StepNodeBase:
 
         self.node = node
         self.ctx = run_context(node)
-        self.kinds = probe_kinds(self.ctx, self.INPUTS)
+        self.kinds = message_kinds(self.INPUTS)
         opts = graph_options(node)
         self.pubs = {t: LosslessPublisher(node, t, **opts) for t in self.OUTPUTS}
         watch_readiness(node, self.pubs.values())
@@ -850,6 +917,7 @@ def run_node(name: str, factory: Callable[[Any], Any], args: list[str] | None = 
         _report_ready(node)
         logic = factory(node)
         _watch_launcher(node)
+        watch_inputs(node)
         # e.g. stand-ins for replaced nodes
         _spin([node, *getattr(logic, "extra_nodes", ())], name, logic)
     except (KeyboardInterrupt, ExternalShutdownException):

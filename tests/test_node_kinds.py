@@ -1,0 +1,42 @@
+"""A step node rebuilds its inputs with the kinds read off the message types
+(nodes.common.message_kinds); they must be the kinds the in-process solver passes on
+(nodes.common.probe_kinds, which runs the chain once), or a graph run would not give the
+in-process floats."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from teg_ros import simulate  # noqa: E402
+from teg_ros.cycles import load_cycle  # noqa: E402
+from teg_ros.integration import parse_effects  # noqa: E402
+from teg_ros.nodes import common  # noqa: E402
+from teg_ros.params import scenario_parameters  # noqa: E402
+
+CHAIN = ("/engine", "/coolant", "/exhaust", "/teg", "/electrical")
+
+
+@pytest.mark.parametrize("scenario", ["S1", "S2", "S1B-bypass"])
+def test_message_kinds_are_the_probed_kinds(scenario):
+    pset = scenario_parameters(scenario)
+    model = simulate.Model.from_parameters(pset)
+    cycle = load_cycle("NEDC")
+    ctx = common.RunContext(cycle, "NEDC", scenario, 10.0, parse_effects("all"), "all", pset, model,
+                            simulate.run_steps(cycle, 10.0, "cycle"))
+    probed = common.probe_kinds(ctx, CHAIN).makers
+    declared = common.message_kinds(CHAIN).makers
+    assert set(declared) == set(probed) == set(CHAIN)
+    for topic in CHAIN:
+        assert set(declared[topic]) == set(probed[topic]), topic
+        for field, make in probed[topic].items():
+            want, got = make(1), declared[topic][field](1)
+            assert type(got) is type(want), (topic, field)
+            assert got.dtype == want.dtype and got.shape == want.shape, (topic, field)
+            assert np.array_equal(got, want)
+
+
+def test_a_topic_outside_the_chain_has_no_kinds():
+    assert common.message_kinds(("/cycle", "/fuel")).makers == {}
