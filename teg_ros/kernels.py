@@ -665,6 +665,9 @@ def fuel_kernel(vs, vpt, fl_w, fl_t, torque, omega, fuel_cut):
 
 # -- the fused run ----------------------------------------------------------------------------
 
+BLOCK = 64  # variants stepped together by the block path of run_kernel
+
+
 # nogil: simulate_steps runs chunks of variants on threads of their own
 @njit(cache=True, error_model="numpy", nogil=True)
 def run_kernel(time_s, speed, accel, grade, prescribed, pre, dt,
@@ -677,7 +680,32 @@ def run_kernel(time_s, speed, accel, grade, prescribed, pre, dt,
                out):
     """Step every variant over the run. State arrays (walls (V, n_seg_exh), t_col (V,),
     hot, cold (V, n_seg_teg), current (V,)) are advanced in place; out (N_REC, n_steps, V)
-    receives the recorded series in RECORDED order."""
+    receives the recorded series in RECORDED order.
+
+    Two paths, the same floats: with the options off (and quadratic property
+    polynomials) blocks of BLOCK variants are stepped stage by stage with the variant
+    index innermost (_run_blocks: vectorised module solve); with a control option on,
+    one variant at a time through the per-variant functions (_run_variants)."""
+    if osc[O_BYPASS] != 0.0 or osc[O_PUMP_OPT] != 0.0 or tpolys.shape[1] != 3:
+        _run_variants(time_s, speed, accel, grade, prescribed, pre, dt, vs, vpt, gears, fl_w, fl_t, cs, cpt, es,
+                      ept, seg, t_amb, tsc, tpolys, tpt, isc, ipt, flags, osc, walls, t_col, hot, cold, current, out)
+    else:
+        _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt, vs, vpt, gears, fl_w, fl_t, cs, cpt, es,
+                    ept, seg, t_amb, tsc, tpolys, tpt, isc, ipt, flags, walls, t_col, hot, cold, current, out,
+                    BLOCK)
+    return out
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def _run_variants(time_s, speed, accel, grade, prescribed, pre, dt,
+                  vs, vpt, gears, fl_w, fl_t,
+                  cs, cpt,
+                  es, ept, seg, t_amb,
+                  tsc, tpolys, tpt,
+                  isc, ipt, flags, osc,
+                  walls, t_col, hot, cold, current,
+                  out):
+    """run_kernel one variant at a time (every option path)."""
     n_steps = speed.shape[0]
     n_var = t_col.shape[0]
     n_seg = hot.shape[1]
@@ -746,4 +774,143 @@ def run_kernel(time_s, speed, accel, grade, prescribed, pre, dt,
             out[40, k, v] = rate_teg
             out[41, k, v] = fuel_base[v]
             out[42, k, v] = fuel_teg[v]
-    return out
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt,
+                vs, vpt, gears, fl_w, fl_t,
+                cs, cpt,
+                es, ept, seg, t_amb,
+                tsc, tpolys, tpt,
+                isc, ipt, flags,
+                walls, t_col, hot, cold, current,
+                out, block):
+    """run_kernel with the options off, block variants at a time, stage by stage: every
+    variant's operations are those of _run_variants in the same order (teg_block is
+    teg_variant over a block), only the loops over variants and stages are exchanged."""
+    n_steps = speed.shape[0]
+    n_var = t_col.shape[0]
+    n_seg = hot.shape[1]
+    n_wall = walls.shape[1]
+    B = min(block, n_var)
+    # per-variant (B,) vectors of one step
+    f = np.empty((24, B))
+    om_, tq_, tqm_, fuel_, cut_, exc_, gear_ = f[0], f[1], f[2], f[3], f[4], f[5], f[6]
+    cnew_, cin_, cm_, mdot_, tcly_, tgas_ = f[7], f[8], f[9], f[10], f[11], f[12]
+    htc_, darcy_, cua_, cur_, tcol_ = f[13], f[14], f[15], f[16], f[17]
+    fb_, ft_ = f[18], f[19]
+    hot_a = np.empty((n_seg, B))
+    cold_a = np.empty((n_seg, B))
+    hot_b = np.empty((n_seg, B))
+    cold_b = np.empty((n_seg, B))
+    tout = np.empty((TK.N_OUT, B))
+    work = np.empty((TK.N_BWORK, n_seg, B))
+    vec = np.empty((TK.N_BVEC, B))
+    cp_gas = tsc[TK.CP_GAS]
+    for start in range(0, n_var, B):
+        nb = min(B, n_var - start)
+        # the block's state and per-variant TEG parameters, variant index innermost
+        for b in range(nb):
+            v = start + b
+            tp = tpt[v if tpt.shape[0] > 1 else 0]
+            htc_[b] = tp[TP_HTC]
+            darcy_[b] = tp[TP_DARCY]
+            cua_[b] = tp[TP_COLD_UA]
+            cur_[b] = current[v]
+            tcol_[b] = t_col[v]
+            fb_[b] = 0.0
+            ft_[b] = 0.0
+            for s in range(n_seg):
+                hot_a[s, b] = hot[v, s]
+                cold_a[s, b] = cold[v, s]
+        for k in range(n_steps):
+            sp = speed[k]
+            # engine, coolant, exhaust: the per-variant functions
+            for b in range(nb):
+                v = start + b
+                vp = vpt[v if vpt.shape[0] > 1 else 0]
+                cp = cpt[v if cpt.shape[0] > 1 else 0]
+                ep = ept[v if ept.shape[0] > 1 else 0]
+                ip = ipt[v if ipt.shape[0] > 1 else 0]
+                om, tq, tqm, g, cut, fuel, tqw, omw, exc = engine(vs, vp, gears, fl_w, fl_t, ip, sp, accel[k],
+                                                                   grade[k], prescribed[k])
+                om_[b] = om
+                tq_[b] = tq
+                tqm_[b] = tqm
+                gear_[b] = g
+                cut_[b] = 1.0 if cut else 0.0
+                fuel_[b] = fuel
+                exc_[b] = 1.0 if exc else 0.0
+                c_new, c_in, c_m, c_x = coolant(cs, cp, tcol_[b], fuel, dt)
+                cnew_[b] = c_new
+                cin_[b] = c_in
+                cm_[b] = c_m
+                m_dot, t_cly, t_gas, q_in, q_out = exhaust(es, ep, seg, walls[v], walls[v], fuel, sp, c_new, t_amb,
+                                                           dt)
+                mdot_[b] = m_dot
+                tcly_[b] = t_cly
+                tgas_[b] = t_gas
+            # the TEG of the block
+            TK.teg_block(nb, hot_a, cold_a, cur_, mdot_, tgas_, cm_, cin_, dt, htc_, darcy_, cua_, tsc, tpolys,
+                         tout, hot_b, cold_b, work, vec)
+            hot_a, hot_b = hot_b, hot_a
+            cold_a, cold_b = cold_b, cold_a
+            # electrical, fuel, new state, record
+            for b in range(nb):
+                v = start + b
+                vp = vpt[v if vpt.shape[0] > 1 else 0]
+                ip = ipt[v if ipt.shape[0] > 1 else 0]
+                om = om_[b]
+                cut = cut_[b] != 0.0
+                fuel = fuel_[b]
+                pump_w = ip[IP_PUMP]
+                _, p_mod, p_back, p_pump, _, _, _, tq_teg, p_unused = electrical(
+                    isc, ip, flags, tout[TK.O_POWER, b], tout[TK.O_DP, b], om, tq_[b], tqm_[b], pump_w)
+                rate_teg = fuel_rate(vs, vp, fl_w, fl_t, tq_teg, om, cut)
+                if not pre[k]:
+                    fb_[b] = fb_[b] + fuel * dt
+                    ft_[b] = ft_[b] + rate_teg * dt
+                tcol_[b] = cnew_[b]
+                cur_[b] = tout[TK.O_ISTRING, b]
+                x = 1.0  # teg_controlled with the options off: all the gas through the TEG
+                out[0, k, v] = time_s[k]
+                out[1, k, v] = sp
+                out[2, k, v] = accel[k]
+                out[3, k, v] = om
+                out[4, k, v] = tq_[b]
+                out[5, k, v] = tqm_[b]
+                out[6, k, v] = gear_[b]
+                out[7, k, v] = cut_[b]
+                out[8, k, v] = fuel
+                out[9, k, v] = exc_[b]
+                out[10, k, v] = mdot_[b]
+                out[11, k, v] = tcly_[b]
+                out[12, k, v] = tgas_[b]
+                out[13, k, v] = walls[v, n_wall - 1]
+                out[14, k, v] = cnew_[b]
+                out[15, k, v] = cin_[b]
+                out[16, k, v] = cm_[b]
+                for j in range(12):
+                    out[17 + j, k, v] = tout[TEG_COLUMNS[j], b]
+                out[29, k, v] = 1.0 - x
+                out[30, k, v] = (1.0 - x) * mdot_[b] * cp_gas * (tgas_[b] - t_amb)
+                out[31, k, v] = tout[TK.O_TGOUT, b]
+                out[32, k, v] = 0.0
+                out[33, k, v] = pump_w
+                out[34, k, v] = p_mod
+                out[35, k, v] = p_back
+                out[36, k, v] = p_pump
+                out[37, k, v] = tq_teg
+                out[38, k, v] = p_unused
+                out[39, k, v] = fuel
+                out[40, k, v] = rate_teg
+                out[41, k, v] = fb_[b]
+                out[42, k, v] = ft_[b]
+        # the block's state back
+        for b in range(nb):
+            v = start + b
+            t_col[v] = tcol_[b]
+            current[v] = cur_[b]
+            for s in range(n_seg):
+                hot[v, s] = hot_a[s, b]
+                cold[v, s] = cold_a[s, b]

@@ -214,3 +214,296 @@ def teg_step_kernel(hot, cold, current, m_exh, t_gas_in, m_cool, t_cool_in, dt, 
         teg_variant(hot[v], cold[v], current[v], m_exh[v], t_gas_in[v], m_cool[v], t_cool_in[v], dt, htc_scale[v],
                     darcy[v], cold_ua[v], sc, c, out[v], hot_new[v], cold_new[v], tj_hot[v], work)
     return out, hot_new, cold_new, tj_hot
+
+
+# -- the TEG step of a block of variants (structure of arrays) ---------------------------
+# teg_variant's arithmetic, operation for operation in the same order for every variant,
+# with the variant index innermost: (n_seg, B) tables, (B,) vectors. The module solve
+# (properties, junction solves, sums) is straight-line over the variants, so LLVM
+# vectorises it; the heat-exchanger march keeps its libm calls (pow, tanh, expm1) in
+# loops of their own over the block, so the rest of the march vectorises and the
+# out-of-order core overlaps the calls of independent variants. Only for quadratic
+# polynomial tables (the shipped ones); teg_variant stays the definition
+# (tests/test_batch_block.py checks they agree bit for bit).
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _pq(a, b, c, t):
+    return (a * t + b) * t + c
+
+
+# rows of teg_block's per-segment scratch (N_BWORK, n_seg, B)
+(BW_TH, BW_TC, BW_QH, BW_QC, BW_VOC, BW_RR, BW_KK, BW_AH, BW_AC, BW_TT) = range(10)
+N_BWORK = 10
+# rows of teg_block's per-variant scratch (N_BVEC, B)
+(BV_I, BV_SVOC, BV_SR, BV_POW, BV_THMAX, BV_THSUM, BV_TCSUM, BV_TGAS, BV_MCG, BV_X, BV_Y, BV_GCOL, BV_TCOL,
+ BV_STORED) = range(14)
+N_BVEC = 14
+
+
+@njit(cache=True, error_model="numpy")
+def _props_rows(c, sc, nb, th, tc, kk, rr, ah, ac, voc, tt):
+    """_props over a block: th, tc in, the six properties out ((B,) rows)."""
+    sp0, sp1, sp2 = c[S_P, 0], c[S_P, 1], c[S_P, 2]
+    gp0, gp1, gp2 = c[SIG_P, 0], c[SIG_P, 1], c[SIG_P, 2]
+    kp0, kp1, kp2 = c[K_P, 0], c[K_P, 1], c[K_P, 2]
+    sn0, sn1, sn2 = c[S_N, 0], c[S_N, 1], c[S_N, 2]
+    gn0, gn1, gn2 = c[SIG_N, 0], c[SIG_N, 1], c[SIG_N, 2]
+    kn0, kn1, kn2 = c[K_N, 0], c[K_N, 1], c[K_N, 2]
+    n = sc[N_COUPLES]
+    leg = sc[LEG_GEO]
+    r_ct = sc[R_CT]
+    for b in range(nb):
+        h_ = th[b]
+        c_ = tc[b]
+        mid = 0.5 * (h_ + c_)
+        half = 0.5 * (h_ - c_)
+        t0 = mid + half * _GL_X0
+        t1 = mid + half * _GL_X1
+        t2 = mid + half * _GL_X2
+        k_mean = 0.0 + _GL_W0H * (_pq(kp0, kp1, kp2, t0) + _pq(kn0, kn1, kn2, t0))
+        rho_mean = 0.0 + _GL_W0H * (1.0 / _pq(gp0, gp1, gp2, t0) + 1.0 / _pq(gn0, gn1, gn2, t0))
+        s_mean = 0.0 + _GL_W0H * (_pq(sp0, sp1, sp2, t0) - _pq(sn0, sn1, sn2, t0))
+        k_mean += _GL_W1H * (_pq(kp0, kp1, kp2, t1) + _pq(kn0, kn1, kn2, t1))
+        rho_mean += _GL_W1H * (1.0 / _pq(gp0, gp1, gp2, t1) + 1.0 / _pq(gn0, gn1, gn2, t1))
+        s_mean += _GL_W1H * (_pq(sp0, sp1, sp2, t1) - _pq(sn0, sn1, sn2, t1))
+        k_mean += _GL_W2H * (_pq(kp0, kp1, kp2, t2) + _pq(kn0, kn1, kn2, t2))
+        rho_mean += _GL_W2H * (1.0 / _pq(gp0, gp1, gp2, t2) + 1.0 / _pq(gn0, gn1, gn2, t2))
+        s_mean += _GL_W2H * (_pq(sp0, sp1, sp2, t2) - _pq(sn0, sn1, sn2, t2))
+        k_legs = n * leg * k_mean
+        r = n * rho_mean / leg + r_ct
+        a_h = n * (_pq(sp0, sp1, sp2, h_) - _pq(sn0, sn1, sn2, h_))
+        a_c = n * (_pq(sp0, sp1, sp2, c_) - _pq(sn0, sn1, sn2, c_))
+        v_oc = n * s_mean * (h_ - c_)
+        kk[b] = k_legs
+        rr[b] = r
+        ah[b] = a_h
+        ac[b] = a_c
+        voc[b] = v_oc
+        tt[b] = a_h * h_ - a_c * c_ - v_oc
+
+
+@njit(cache=True, error_model="numpy")
+def _junction_rows(c, sc, nb, hot, cold, cur, th, tc, kk, rr, ah, ac, tt):
+    """One fixed-point pass's junction solve over a block (teg_variant's inner loop body)."""
+    pl0, pl1, pl2 = c[K_PLATE, 0], c[K_PLATE, 1], c[K_PLATE, 2]
+    plate = sc[PLATE_GEO]
+    inv_ct_h = 1.0 / sc[K_CT_H]
+    inv_ct_c = 1.0 / sc[K_CT_C]
+    for b in range(nb):
+        i = cur[b]
+        r_h = inv_ct_h + plate / _pq(pl0, pl1, pl2, 0.5 * (hot[b] + th[b]))
+        r_c = inv_ct_c + plate / _pq(pl0, pl1, pl2, 0.5 * (cold[b] + tc[b]))
+        k_legs = kk[b]
+        joule = 0.5 * i * i * rr[b] + 0.5 * i * tt[b]
+        a11 = 1.0 / r_h + ah[b] * i + k_legs
+        a22 = 1.0 / r_c - ac[b] * i + k_legs
+        b1 = hot[b] / r_h + joule
+        b2 = cold[b] / r_c + joule
+        det = a11 * a22 - k_legs * k_legs
+        th[b] = (b1 * a22 + k_legs * b2) / det
+        tc[b] = (a11 * b2 + k_legs * b1) / det
+
+
+@njit(cache=True, error_model="numpy")
+def _sum_rows(nb, voc, rr, svoc, sr):
+    for b in range(nb):
+        svoc[b] += voc[b]
+        sr[b] += rr[b]
+
+
+@njit(cache=True, error_model="numpy")
+def _current_rows(nb, across, svoc, sr, cur):
+    for b in range(nb):
+        cur[b] = max(across * svoc[b], 0.0) / (2.0 * across * sr[b])
+
+
+@njit(cache=True, error_model="numpy")
+def teg_block(nb, hot, cold, current, m_exh, t_gas_in, m_cool, t_cool_in, dt, htc_scale, darcy, cold_ua, sc, c,
+              out, hot_new, cold_new, work, vec):
+    """teg_variant for variants 0..nb-1 of a block. hot, cold, hot_new, cold_new
+    (n_seg, B); current, m_exh, t_gas_in, m_cool, t_cool_in, htc_scale, darcy, cold_ua
+    (B,); out (N_OUT, B); work (N_BWORK, n_seg, B) and vec (N_BVEC, B) scratch. The
+    polynomial table must be quadratic (c.shape[1] == 3)."""
+    n_seg = hot.shape[0]
+    th = work[BW_TH]
+    tc = work[BW_TC]
+    q_h = work[BW_QH]
+    q_c = work[BW_QC]
+    voc = work[BW_VOC]
+    rr = work[BW_RR]
+    kk = work[BW_KK]
+    ah = work[BW_AH]
+    ac = work[BW_AC]
+    tt = work[BW_TT]
+    cur = vec[BV_I]
+    svoc = vec[BV_SVOC]
+    sr = vec[BV_SR]
+    per = sc[PER_SEG]
+    across = sc[ACROSS]
+    ch = sc[CHANNELS]
+    n_iter = int(sc[ITERATIONS])
+    # -- modules
+    for s in range(n_seg):
+        th_s = th[s]
+        tc_s = tc[s]
+        h_s = hot[s]
+        c_s = cold[s]
+        for b in range(nb):
+            th_s[b] = h_s[b]
+            tc_s[b] = c_s[b]
+        _props_rows(c, sc, nb, th_s, tc_s, kk[s], rr[s], ah[s], ac[s], voc[s], tt[s])
+    for b in range(nb):
+        cur[b] = current[b]
+    for _ in range(n_iter):
+        for s in range(n_seg):
+            _junction_rows(c, sc, nb, hot[s], cold[s], cur, th[s], tc[s], kk[s], rr[s], ah[s], ac[s], tt[s])
+        for b in range(nb):
+            svoc[b] = 0.0
+            sr[b] = 0.0
+        for s in range(n_seg):
+            _props_rows(c, sc, nb, th[s], tc[s], kk[s], rr[s], ah[s], ac[s], voc[s], tt[s])
+            _sum_rows(nb, voc[s], rr[s], svoc, sr)
+        _current_rows(nb, across, svoc, sr, cur)
+    for b in range(nb):
+        svoc[b] = 0.0
+        sr[b] = 0.0
+    for s in range(n_seg):
+        _sum_rows(nb, voc[s], rr[s], svoc, sr)
+    _current_rows(nb, across, svoc, sr, cur)
+    pw = vec[BV_POW]
+    thmax = vec[BV_THMAX]
+    thsum = vec[BV_THSUM]
+    tcsum = vec[BV_TCSUM]
+    for b in range(nb):
+        pw[b] = 0.0
+        thmax[b] = -1.0e300
+        thsum[b] = 0.0
+        tcsum[b] = 0.0
+    for s in range(n_seg):
+        th_s = th[s]
+        tc_s = tc[s]
+        kk_s = kk[s]
+        rr_s = rr[s]
+        ah_s = ah[s]
+        ac_s = ac[s]
+        tt_s = tt[s]
+        qh_s = q_h[s]
+        qc_s = q_c[s]
+        for b in range(nb):
+            i = cur[b]
+            cond = kk_s[b] * (th_s[b] - tc_s[b])
+            qh = per * (ah_s[b] * i * th_s[b] + cond - 0.5 * i * i * rr_s[b] - 0.5 * i * tt_s[b])
+            qc = per * (ac_s[b] * i * tc_s[b] + cond + 0.5 * i * i * rr_s[b] + 0.5 * i * tt_s[b])
+            qh_s[b] = qh
+            qc_s[b] = qc
+            pw[b] += qh - qc
+            thmax[b] = max(thmax[b], th_s[b])
+            thsum[b] += th_s[b]
+            tcsum[b] += tc_s[b]
+    # -- heat exchangers
+    c_hot = sc[C_HOT] / dt
+    c_cold = sc[C_COLD] / dt
+    cp_gas = sc[CP_GAS]
+    k_ref = sc[K_REF]
+    t_ref = sc[T_REF]
+    k_exp = sc[K_EXP]
+    nus = sc[NUSSELT]
+    d_h = sc[D_H]
+    fin_kt = sc[FIN_K] * sc[FIN_T]
+    fin_half = sc[FIN_HALF]
+    base_area = sc[BASE_AREA]
+    fin_area = sc[FIN_AREA]
+    t_gas = vec[BV_TGAS]
+    mcg = vec[BV_MCG]
+    x = vec[BV_X]
+    y = vec[BV_Y]
+    for b in range(nb):
+        t_gas[b] = t_gas_in[b]
+        mcg[b] = m_exh[b] / ch * cp_gas
+    for s in range(n_seg):
+        for b in range(nb):
+            x[b] = t_gas[b] / t_ref
+        for b in range(nb):
+            x[b] = x[b] ** k_exp
+        for b in range(nb):
+            k_gas = k_ref * x[b]
+            h = htc_scale[b] * nus * k_gas / d_h
+            ml = math.sqrt(2.0 * h / fin_kt) * fin_half
+            x[b] = h
+            y[b] = ml
+        for b in range(nb):
+            y[b] = math.tanh(y[b]) / y[b]
+        for b in range(nb):
+            ha = x[b] * (base_area + y[b] * fin_area)
+            x[b] = -ha / max(mcg[b], 1e-12)
+        for b in range(nb):
+            x[b] = math.expm1(x[b])
+        h_s = hot[s]
+        hn_s = hot_new[s]
+        qh_s = q_h[s]
+        for b in range(nb):
+            mc_gas = mcg[b]
+            tg = t_gas[b]
+            g = -mc_gas * x[b] if mc_gas > 0.0 else 0.0
+            tn = (c_hot * h_s[b] + g * tg - qh_s[b]) / (c_hot + g)
+            hn_s[b] = tn
+            t_gas[b] = tg - g * (tg - tn) / mc_gas if mc_gas > 0.0 else tn
+    g_col = vec[BV_GCOL]
+    t_col = vec[BV_TCOL]
+    c_cool = sc[C_COOL]
+    for b in range(nb):
+        mc_col = m_cool[b] / ch * c_cool
+        g_col[b] = -mc_col * math.expm1(-cold_ua[b] / max(mc_col, 1e-12)) if mc_col > 0.0 else 0.0
+        t_col[b] = t_cool_in[b]
+    for s in range(n_seg - 1, -1, -1):
+        c_s = cold[s]
+        cn_s = cold_new[s]
+        qc_s = q_c[s]
+        for b in range(nb):
+            mc_col = m_cool[b] / ch * c_cool
+            gc = g_col[b]
+            tcl = t_col[b]
+            tn = (c_cold * c_s[b] + gc * tcl + qc_s[b]) / (c_cold + gc)
+            cn_s[b] = tn
+            t_col[b] = tcl + gc * (tn - tcl) / mc_col if mc_col > 0.0 else tn
+    stored = vec[BV_STORED]
+    for b in range(nb):
+        stored[b] = 0.0
+    for s in range(n_seg):
+        h_s = hot[s]
+        c_s = cold[s]
+        hn_s = hot_new[s]
+        cn_s = cold_new[s]
+        for b in range(nb):
+            stored[b] += c_hot * (hn_s[b] - h_s[b]) + c_cold * (cn_s[b] - c_s[b])
+    p_amb = sc[P_AMB]
+    r_gas = sc[R_GAS]
+    free = sc[FREE_AREA]
+    strings = sc[STRINGS]
+    len_dh = sc[LENGTH] / d_h
+    for b in range(nb):
+        i = cur[b]
+        tgi = t_gas_in[b]
+        tg = t_gas[b]
+        m_gas = m_exh[b] / ch
+        mc_gas = m_gas * cp_gas
+        mc_col = m_cool[b] / ch * c_cool
+        rho = p_amb / (r_gas * 0.5 * (tgi + tg))
+        u = m_gas / (rho * free)
+        v_str = across * svoc[b]
+        r_str = across * sr[b]
+        out[O_POWER, b] = ch * pw[b]
+        out[O_VOLTAGE, b] = v_str - i * r_str
+        out[O_CURRENT, b] = strings * i
+        out[O_VOC, b] = v_str
+        out[O_RINT, b] = r_str / strings
+        out[O_THMAX, b] = thmax[b]
+        out[O_THMEAN, b] = thsum[b] / n_seg
+        out[O_TCMEAN, b] = tcsum[b] / n_seg
+        out[O_TGOUT, b] = tg
+        out[O_TCOUT, b] = t_col[b]
+        out[O_DP, b] = 4.0 * darcy[b] * len_dh * 0.5 * rho * u * u
+        out[O_QABS, b] = ch * mc_gas * (tgi - tg)
+        out[O_QREJ, b] = ch * mc_col * (t_col[b] - t_cool_in[b])
+        out[O_QSTORED, b] = ch * stored[b]
+        out[O_ISTRING, b] = i

@@ -1,0 +1,88 @@
+"""The block path of the fused run (kernels._run_blocks: variants stepped stage by stage,
+the TEG module solve vectorised over them) gives every variant the floats of the
+per-variant path (kernels._run_variants) and of a run of that variant alone, bit for bit,
+for batches that are not a multiple of the block size."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from teg_ros import kernels as KN
+from teg_ros import simulate
+from teg_ros.cycles import load_cycle
+from teg_ros.integration import EFFECTS
+from teg_ros.params import scenario_parameters
+
+ALL = frozenset(EFFECTS)
+N = 37  # not a multiple of any block size
+
+
+def _values(n: int) -> dict[str, np.ndarray]:
+    return {"teg.hot_hx.htc_scale": np.linspace(0.5, 4.0, n), "integration.added_mass_kg": np.linspace(0.0, 60.0, n)[::-1].copy()}
+
+
+def _model(values: dict) -> simulate.Model:
+    return simulate.Model.from_parameters(scenario_parameters("S1").with_arrays(values))
+
+
+def _kernel_args(model: simulate.Model, run: simulate.RunSteps, effects, n: int):
+    """run_kernel's arguments, as simulate_steps builds them for one chunk of n variants."""
+    state = simulate.initial_state(model, n)
+    s = run.steps
+    idx = np.arange(run.n_steps) % s.n_steps
+    vs, vpt, gears, fl_w, fl_t = model.vehicle.kernel_pack
+    cs, cpt = model.coolant.kernel_pack
+    es, ept, seg = model.exhaust.kernel_pack
+    isc, ipt = model.integration.kernel_pack
+    walls = np.array(np.broadcast_to(state.exhaust_walls_k, (n, model.exhaust.n_segments)), dtype=np.float64)
+    t_col = np.array(np.broadcast_to(state.coolant_k, (n,)), dtype=np.float64)
+    hot = np.array(np.broadcast_to(state.teg.hot_k, (n, model.teg.n_seg)), dtype=np.float64)
+    cold = np.array(np.broadcast_to(state.teg.cold_k, (n, model.teg.n_seg)), dtype=np.float64)
+    current = np.array(np.broadcast_to(state.teg.current_a, (n,)), dtype=np.float64)
+    return [KN.f64(s.time_s[idx]), KN.f64(s.speed_m_s[idx]), KN.f64(s.accel_m_s2[idx]), KN.f64(s.grade_rad[idx]),
+            np.ascontiguousarray(s.gear[idx], dtype=np.int64), np.array(run.preconditioning, dtype=np.bool_),
+            float(s.dt_s), vs, vpt, gears, fl_w, fl_t, cs, cpt, es, ept, seg, float(model.ambient_temp_k),
+            model.teg.kernel_scalars, model.teg.kernel_polys, model.teg.kernel_variants, isc, ipt,
+            simulate.effect_flags(effects), model.options.kernel_pack, walls, t_col, hot, cold, current]
+
+
+def _assert_bits(a: np.ndarray, b: np.ndarray, what: str) -> None:
+    assert a.shape == b.shape, what
+    assert np.array_equal(a.view(np.int64), b.view(np.int64)), what + ": " + str(np.argwhere(a.view(np.int64) != b.view(np.int64))[:5])
+
+
+@pytest.fixture(scope="module")
+def run():
+    return simulate.run_steps(load_cycle("NEDC"), 1.0, start="hot")  # preconditioning pass included
+
+
+@pytest.fixture(scope="module")
+def model():
+    return _model(_values(N))
+
+
+@pytest.mark.parametrize("block", [1, 8, 16, 64])
+def test_block_path_equals_the_per_variant_path(model, run, block):
+    assert model.options.kernel_pack[KN.O_BYPASS] == 0.0 and model.options.kernel_pack[KN.O_PUMP_OPT] == 0.0
+    ref = _kernel_args(model, run, ALL, N)
+    out_ref = np.empty((KN.N_REC, run.n_steps, N))
+    KN._run_variants(*ref, out_ref)
+    blk = _kernel_args(model, run, ALL, N)
+    out_blk = np.empty((KN.N_REC, run.n_steps, N))
+    KN._run_blocks(*blk[:-6], *blk[-5:], out_blk, block)
+    for j, name in enumerate(KN.RECORDED):
+        _assert_bits(out_blk[j], out_ref[j], name)
+    for a, b, what in zip(blk[-5:], ref[-5:], ("walls", "t_col", "hot", "cold", "current")):
+        _assert_bits(a, b, "final state " + what)
+    fuel = out_blk[KN.RECORDED.index("fuel.fuel_teg_kg"), -1]
+    assert len(np.unique(fuel)) == N  # the variants really differ
+
+
+def test_run_kernel_takes_the_block_path_and_equals_each_variant_alone(model, run):
+    batch = simulate.simulate_steps(model, run, ALL, N, threads=1)
+    values = _values(N)
+    for v in (0, 1, 17, 31, N - 1):
+        alone = simulate.simulate_steps(_model({k: np.array([a[v]]) for k, a in values.items()}), run, ALL, 1)
+        for name in KN.RECORDED:
+            _assert_bits(batch[name][:, v], alone[name][:, 0], f"variant {v}: {name}")
