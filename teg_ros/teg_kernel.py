@@ -241,8 +241,10 @@ N_BVEC = 14
 
 
 @njit(cache=True, error_model="numpy")
-def _props_rows(c, sc, nb, th, tc, kk, rr, ah, ac, voc, tt):
-    """_props over a block: th, tc in, the six properties out ((B,) rows)."""
+def _props_rows(c, sc, nb, w, s):
+    """_props over a block at segment s: w[BW_TH, s], w[BW_TC, s] in, the six
+    properties out. (Whole tables and an index, no row views: a view costs a reference
+    count increment and decrement.)"""
     sp0, sp1, sp2 = c[S_P, 0], c[S_P, 1], c[S_P, 2]
     gp0, gp1, gp2 = c[SIG_P, 0], c[SIG_P, 1], c[SIG_P, 2]
     kp0, kp1, kp2 = c[K_P, 0], c[K_P, 1], c[K_P, 2]
@@ -253,8 +255,8 @@ def _props_rows(c, sc, nb, th, tc, kk, rr, ah, ac, voc, tt):
     leg = sc[LEG_GEO]
     r_ct = sc[R_CT]
     for b in range(nb):
-        h_ = th[b]
-        c_ = tc[b]
+        h_ = w[BW_TH, s, b]
+        c_ = w[BW_TC, s, b]
         mid = 0.5 * (h_ + c_)
         half = 0.5 * (h_ - c_)
         t0 = mid + half * _GL_X0
@@ -274,133 +276,103 @@ def _props_rows(c, sc, nb, th, tc, kk, rr, ah, ac, voc, tt):
         a_h = n * (_pq(sp0, sp1, sp2, h_) - _pq(sn0, sn1, sn2, h_))
         a_c = n * (_pq(sp0, sp1, sp2, c_) - _pq(sn0, sn1, sn2, c_))
         v_oc = n * s_mean * (h_ - c_)
-        kk[b] = k_legs
-        rr[b] = r
-        ah[b] = a_h
-        ac[b] = a_c
-        voc[b] = v_oc
-        tt[b] = a_h * h_ - a_c * c_ - v_oc
+        w[BW_KK, s, b] = k_legs
+        w[BW_RR, s, b] = r
+        w[BW_AH, s, b] = a_h
+        w[BW_AC, s, b] = a_c
+        w[BW_VOC, s, b] = v_oc
+        w[BW_TT, s, b] = a_h * h_ - a_c * c_ - v_oc
 
 
 @njit(cache=True, error_model="numpy")
-def _junction_rows(c, sc, nb, hot, cold, cur, th, tc, kk, rr, ah, ac, tt):
-    """One fixed-point pass's junction solve over a block (teg_variant's inner loop body)."""
+def _junction_rows(c, sc, nb, hot, cold, vec, w, s):
+    """One fixed-point pass's junction solve over a block at segment s (teg_variant's
+    inner loop body), with the string currents vec[BV_I]."""
     pl0, pl1, pl2 = c[K_PLATE, 0], c[K_PLATE, 1], c[K_PLATE, 2]
     plate = sc[PLATE_GEO]
     inv_ct_h = 1.0 / sc[K_CT_H]
     inv_ct_c = 1.0 / sc[K_CT_C]
     for b in range(nb):
-        i = cur[b]
-        r_h = inv_ct_h + plate / _pq(pl0, pl1, pl2, 0.5 * (hot[b] + th[b]))
-        r_c = inv_ct_c + plate / _pq(pl0, pl1, pl2, 0.5 * (cold[b] + tc[b]))
-        k_legs = kk[b]
-        joule = 0.5 * i * i * rr[b] + 0.5 * i * tt[b]
-        a11 = 1.0 / r_h + ah[b] * i + k_legs
-        a22 = 1.0 / r_c - ac[b] * i + k_legs
-        b1 = hot[b] / r_h + joule
-        b2 = cold[b] / r_c + joule
+        i = vec[BV_I, b]
+        h_ = hot[s, b]
+        c_ = cold[s, b]
+        r_h = inv_ct_h + plate / _pq(pl0, pl1, pl2, 0.5 * (h_ + w[BW_TH, s, b]))
+        r_c = inv_ct_c + plate / _pq(pl0, pl1, pl2, 0.5 * (c_ + w[BW_TC, s, b]))
+        k_legs = w[BW_KK, s, b]
+        joule = 0.5 * i * i * w[BW_RR, s, b] + 0.5 * i * w[BW_TT, s, b]
+        a11 = 1.0 / r_h + w[BW_AH, s, b] * i + k_legs
+        a22 = 1.0 / r_c - w[BW_AC, s, b] * i + k_legs
+        b1 = h_ / r_h + joule
+        b2 = c_ / r_c + joule
         det = a11 * a22 - k_legs * k_legs
-        th[b] = (b1 * a22 + k_legs * b2) / det
-        tc[b] = (a11 * b2 + k_legs * b1) / det
+        w[BW_TH, s, b] = (b1 * a22 + k_legs * b2) / det
+        w[BW_TC, s, b] = (a11 * b2 + k_legs * b1) / det
 
 
 @njit(cache=True, error_model="numpy")
-def _sum_rows(nb, voc, rr, svoc, sr):
+def _sums_current(nb, n_seg, across, w, vec):
+    """The string's open-circuit voltage and resistance summed over the segments in
+    order, and the MPP current from them."""
     for b in range(nb):
-        svoc[b] += voc[b]
-        sr[b] += rr[b]
-
-
-@njit(cache=True, error_model="numpy")
-def _current_rows(nb, across, svoc, sr, cur):
+        vec[BV_SVOC, b] = 0.0
+        vec[BV_SR, b] = 0.0
+    for s in range(n_seg):
+        for b in range(nb):
+            vec[BV_SVOC, b] += w[BW_VOC, s, b]
+            vec[BV_SR, b] += w[BW_RR, s, b]
     for b in range(nb):
-        cur[b] = max(across * svoc[b], 0.0) / (2.0 * across * sr[b])
+        vec[BV_I, b] = max(across * vec[BV_SVOC, b], 0.0) / (2.0 * across * vec[BV_SR, b])
 
 
 @njit(cache=True, error_model="numpy")
 def teg_block(nb, hot, cold, current, m_exh, t_gas_in, m_cool, t_cool_in, dt, htc_scale, darcy, cold_ua, sc, c,
-              out, hot_new, cold_new, work, vec):
+              out, hot_new, cold_new, w, vec):
     """teg_variant for variants 0..nb-1 of a block. hot, cold, hot_new, cold_new
     (n_seg, B); current, m_exh, t_gas_in, m_cool, t_cool_in, htc_scale, darcy, cold_ua
-    (B,); out (N_OUT, B); work (N_BWORK, n_seg, B) and vec (N_BVEC, B) scratch. The
+    (B,); out (N_OUT, B); w (N_BWORK, n_seg, B) and vec (N_BVEC, B) scratch. The
     polynomial table must be quadratic (c.shape[1] == 3)."""
     n_seg = hot.shape[0]
-    th = work[BW_TH]
-    tc = work[BW_TC]
-    q_h = work[BW_QH]
-    q_c = work[BW_QC]
-    voc = work[BW_VOC]
-    rr = work[BW_RR]
-    kk = work[BW_KK]
-    ah = work[BW_AH]
-    ac = work[BW_AC]
-    tt = work[BW_TT]
-    cur = vec[BV_I]
-    svoc = vec[BV_SVOC]
-    sr = vec[BV_SR]
     per = sc[PER_SEG]
     across = sc[ACROSS]
     ch = sc[CHANNELS]
     n_iter = int(sc[ITERATIONS])
     # -- modules
     for s in range(n_seg):
-        th_s = th[s]
-        tc_s = tc[s]
-        h_s = hot[s]
-        c_s = cold[s]
         for b in range(nb):
-            th_s[b] = h_s[b]
-            tc_s[b] = c_s[b]
-        _props_rows(c, sc, nb, th_s, tc_s, kk[s], rr[s], ah[s], ac[s], voc[s], tt[s])
+            w[BW_TH, s, b] = hot[s, b]
+            w[BW_TC, s, b] = cold[s, b]
+        _props_rows(c, sc, nb, w, s)
     for b in range(nb):
-        cur[b] = current[b]
+        vec[BV_I, b] = current[b]
     for _ in range(n_iter):
         for s in range(n_seg):
-            _junction_rows(c, sc, nb, hot[s], cold[s], cur, th[s], tc[s], kk[s], rr[s], ah[s], ac[s], tt[s])
-        for b in range(nb):
-            svoc[b] = 0.0
-            sr[b] = 0.0
+            _junction_rows(c, sc, nb, hot, cold, vec, w, s)
         for s in range(n_seg):
-            _props_rows(c, sc, nb, th[s], tc[s], kk[s], rr[s], ah[s], ac[s], voc[s], tt[s])
-            _sum_rows(nb, voc[s], rr[s], svoc, sr)
-        _current_rows(nb, across, svoc, sr, cur)
+            _props_rows(c, sc, nb, w, s)
+        _sums_current(nb, n_seg, across, w, vec)
+    _sums_current(nb, n_seg, across, w, vec)
     for b in range(nb):
-        svoc[b] = 0.0
-        sr[b] = 0.0
+        vec[BV_POW, b] = 0.0
+        vec[BV_THMAX, b] = -1.0e300
+        vec[BV_THSUM, b] = 0.0
+        vec[BV_TCSUM, b] = 0.0
     for s in range(n_seg):
-        _sum_rows(nb, voc[s], rr[s], svoc, sr)
-    _current_rows(nb, across, svoc, sr, cur)
-    pw = vec[BV_POW]
-    thmax = vec[BV_THMAX]
-    thsum = vec[BV_THSUM]
-    tcsum = vec[BV_TCSUM]
-    for b in range(nb):
-        pw[b] = 0.0
-        thmax[b] = -1.0e300
-        thsum[b] = 0.0
-        tcsum[b] = 0.0
-    for s in range(n_seg):
-        th_s = th[s]
-        tc_s = tc[s]
-        kk_s = kk[s]
-        rr_s = rr[s]
-        ah_s = ah[s]
-        ac_s = ac[s]
-        tt_s = tt[s]
-        qh_s = q_h[s]
-        qc_s = q_c[s]
         for b in range(nb):
-            i = cur[b]
-            cond = kk_s[b] * (th_s[b] - tc_s[b])
-            qh = per * (ah_s[b] * i * th_s[b] + cond - 0.5 * i * i * rr_s[b] - 0.5 * i * tt_s[b])
-            qc = per * (ac_s[b] * i * tc_s[b] + cond + 0.5 * i * i * rr_s[b] + 0.5 * i * tt_s[b])
-            qh_s[b] = qh
-            qc_s[b] = qc
-            pw[b] += qh - qc
-            thmax[b] = max(thmax[b], th_s[b])
-            thsum[b] += th_s[b]
-            tcsum[b] += tc_s[b]
-    # -- heat exchangers
+            i = vec[BV_I, b]
+            th = w[BW_TH, s, b]
+            tc = w[BW_TC, s, b]
+            rr = w[BW_RR, s, b]
+            tt = w[BW_TT, s, b]
+            cond = w[BW_KK, s, b] * (th - tc)
+            qh = per * (w[BW_AH, s, b] * i * th + cond - 0.5 * i * i * rr - 0.5 * i * tt)
+            qc = per * (w[BW_AC, s, b] * i * tc + cond + 0.5 * i * i * rr + 0.5 * i * tt)
+            w[BW_QH, s, b] = qh
+            w[BW_QC, s, b] = qc
+            vec[BV_POW, b] += qh - qc
+            vec[BV_THMAX, b] = max(vec[BV_THMAX, b], th)
+            vec[BV_THSUM, b] += th
+            vec[BV_TCSUM, b] += tc
+    # -- heat exchangers: the libm calls in loops of their own
     c_hot = sc[C_HOT] / dt
     c_cold = sc[C_COLD] / dt
     cp_gas = sc[CP_GAS]
@@ -413,97 +385,80 @@ def teg_block(nb, hot, cold, current, m_exh, t_gas_in, m_cool, t_cool_in, dt, ht
     fin_half = sc[FIN_HALF]
     base_area = sc[BASE_AREA]
     fin_area = sc[FIN_AREA]
-    t_gas = vec[BV_TGAS]
-    mcg = vec[BV_MCG]
-    x = vec[BV_X]
-    y = vec[BV_Y]
     for b in range(nb):
-        t_gas[b] = t_gas_in[b]
-        mcg[b] = m_exh[b] / ch * cp_gas
+        vec[BV_TGAS, b] = t_gas_in[b]
+        vec[BV_MCG, b] = m_exh[b] / ch * cp_gas
     for s in range(n_seg):
         for b in range(nb):
-            x[b] = t_gas[b] / t_ref
+            vec[BV_X, b] = vec[BV_TGAS, b] / t_ref
         for b in range(nb):
-            x[b] = x[b] ** k_exp
+            vec[BV_X, b] = vec[BV_X, b] ** k_exp
         for b in range(nb):
-            k_gas = k_ref * x[b]
+            k_gas = k_ref * vec[BV_X, b]
             h = htc_scale[b] * nus * k_gas / d_h
-            ml = math.sqrt(2.0 * h / fin_kt) * fin_half
-            x[b] = h
-            y[b] = ml
+            vec[BV_X, b] = h
+            vec[BV_Y, b] = math.sqrt(2.0 * h / fin_kt) * fin_half
         for b in range(nb):
-            y[b] = math.tanh(y[b]) / y[b]
+            vec[BV_Y, b] = math.tanh(vec[BV_Y, b]) / vec[BV_Y, b]
         for b in range(nb):
-            ha = x[b] * (base_area + y[b] * fin_area)
-            x[b] = -ha / max(mcg[b], 1e-12)
+            ha = vec[BV_X, b] * (base_area + vec[BV_Y, b] * fin_area)
+            vec[BV_X, b] = -ha / max(vec[BV_MCG, b], 1e-12)
         for b in range(nb):
-            x[b] = math.expm1(x[b])
-        h_s = hot[s]
-        hn_s = hot_new[s]
-        qh_s = q_h[s]
+            vec[BV_X, b] = math.expm1(vec[BV_X, b])
         for b in range(nb):
-            mc_gas = mcg[b]
-            tg = t_gas[b]
-            g = -mc_gas * x[b] if mc_gas > 0.0 else 0.0
-            tn = (c_hot * h_s[b] + g * tg - qh_s[b]) / (c_hot + g)
-            hn_s[b] = tn
-            t_gas[b] = tg - g * (tg - tn) / mc_gas if mc_gas > 0.0 else tn
-    g_col = vec[BV_GCOL]
-    t_col = vec[BV_TCOL]
+            mc_gas = vec[BV_MCG, b]
+            tg = vec[BV_TGAS, b]
+            g = -mc_gas * vec[BV_X, b] if mc_gas > 0.0 else 0.0
+            tn = (c_hot * hot[s, b] + g * tg - w[BW_QH, s, b]) / (c_hot + g)
+            hot_new[s, b] = tn
+            vec[BV_TGAS, b] = tg - g * (tg - tn) / mc_gas if mc_gas > 0.0 else tn
     c_cool = sc[C_COOL]
     for b in range(nb):
         mc_col = m_cool[b] / ch * c_cool
-        g_col[b] = -mc_col * math.expm1(-cold_ua[b] / max(mc_col, 1e-12)) if mc_col > 0.0 else 0.0
-        t_col[b] = t_cool_in[b]
+        vec[BV_GCOL, b] = -mc_col * math.expm1(-cold_ua[b] / max(mc_col, 1e-12)) if mc_col > 0.0 else 0.0
+        vec[BV_TCOL, b] = t_cool_in[b]
     for s in range(n_seg - 1, -1, -1):
-        c_s = cold[s]
-        cn_s = cold_new[s]
-        qc_s = q_c[s]
         for b in range(nb):
             mc_col = m_cool[b] / ch * c_cool
-            gc = g_col[b]
-            tcl = t_col[b]
-            tn = (c_cold * c_s[b] + gc * tcl + qc_s[b]) / (c_cold + gc)
-            cn_s[b] = tn
-            t_col[b] = tcl + gc * (tn - tcl) / mc_col if mc_col > 0.0 else tn
-    stored = vec[BV_STORED]
+            gc = vec[BV_GCOL, b]
+            tcl = vec[BV_TCOL, b]
+            tn = (c_cold * cold[s, b] + gc * tcl + w[BW_QC, s, b]) / (c_cold + gc)
+            cold_new[s, b] = tn
+            vec[BV_TCOL, b] = tcl + gc * (tn - tcl) / mc_col if mc_col > 0.0 else tn
     for b in range(nb):
-        stored[b] = 0.0
+        vec[BV_STORED, b] = 0.0
     for s in range(n_seg):
-        h_s = hot[s]
-        c_s = cold[s]
-        hn_s = hot_new[s]
-        cn_s = cold_new[s]
         for b in range(nb):
-            stored[b] += c_hot * (hn_s[b] - h_s[b]) + c_cold * (cn_s[b] - c_s[b])
+            vec[BV_STORED, b] += c_hot * (hot_new[s, b] - hot[s, b]) + c_cold * (cold_new[s, b] - cold[s, b])
     p_amb = sc[P_AMB]
     r_gas = sc[R_GAS]
     free = sc[FREE_AREA]
     strings = sc[STRINGS]
     len_dh = sc[LENGTH] / d_h
     for b in range(nb):
-        i = cur[b]
+        i = vec[BV_I, b]
         tgi = t_gas_in[b]
-        tg = t_gas[b]
+        tg = vec[BV_TGAS, b]
+        t_col = vec[BV_TCOL, b]
         m_gas = m_exh[b] / ch
         mc_gas = m_gas * cp_gas
         mc_col = m_cool[b] / ch * c_cool
         rho = p_amb / (r_gas * 0.5 * (tgi + tg))
         u = m_gas / (rho * free)
-        v_str = across * svoc[b]
-        r_str = across * sr[b]
-        out[O_POWER, b] = ch * pw[b]
+        v_str = across * vec[BV_SVOC, b]
+        r_str = across * vec[BV_SR, b]
+        out[O_POWER, b] = ch * vec[BV_POW, b]
         out[O_VOLTAGE, b] = v_str - i * r_str
         out[O_CURRENT, b] = strings * i
         out[O_VOC, b] = v_str
         out[O_RINT, b] = r_str / strings
-        out[O_THMAX, b] = thmax[b]
-        out[O_THMEAN, b] = thsum[b] / n_seg
-        out[O_TCMEAN, b] = tcsum[b] / n_seg
+        out[O_THMAX, b] = vec[BV_THMAX, b]
+        out[O_THMEAN, b] = vec[BV_THSUM, b] / n_seg
+        out[O_TCMEAN, b] = vec[BV_TCSUM, b] / n_seg
         out[O_TGOUT, b] = tg
-        out[O_TCOUT, b] = t_col[b]
+        out[O_TCOUT, b] = t_col
         out[O_DP, b] = 4.0 * darcy[b] * len_dh * 0.5 * rho * u * u
         out[O_QABS, b] = ch * mc_gas * (tgi - tg)
-        out[O_QREJ, b] = ch * mc_col * (t_col[b] - t_cool_in[b])
-        out[O_QSTORED, b] = ch * stored[b]
+        out[O_QREJ, b] = ch * mc_col * (t_col - t_cool_in[b])
+        out[O_QSTORED, b] = ch * vec[BV_STORED, b]
         out[O_ISTRING, b] = i
