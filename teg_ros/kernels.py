@@ -217,10 +217,21 @@ def fuel_rate(vs, vp, fl_w, fl_t, torque, omega, fuel_cut):
 def engine(vs, vp, gears, fl_w, fl_t, ip, speed, accel, grade, prescribed):
     """vehicle.engine_step for one variant: (omega, tq_ic, tq_mass, gear, fuel_cut, fuel,
     tq_w, omega_w, exceeded)."""
-    r = vs[V_TYRE_R]
-    mass = vp[VP_MASS]
     cos_g = math.cos(grade)
     sin_g = math.sin(grade)
+    omega, tq_ic, gear, fuel_cut, fuel, tq_w, omega_w, exceeded, tq_gb, slipping = engine_base(
+        vs, vp, gears, fl_w, fl_t, speed, accel, cos_g, sin_g, prescribed)
+    tq_mass = engine_mass(vs, vp, gears, speed, accel, cos_g, sin_g, tq_w, gear, slipping, tq_gb, ip[IP_ADDED])
+    return omega, tq_ic, tq_mass, gear, fuel_cut, fuel, tq_w, omega_w, exceeded
+
+
+@njit(cache=True, error_model="numpy")
+def engine_base(vs, vp, gears, fl_w, fl_t, speed, accel, cos_g, sin_g, prescribed):
+    """The part of engine() that does not depend on the added mass: (omega, tq_ic, gear,
+    fuel_cut, fuel, tq_w, omega_w, exceeded, tq_gb, slipping); the same for every variant
+    of a shared vehicle table."""
+    r = vs[V_TYRE_R]
+    mass = vp[VP_MASS]
     tq_w = wheel_torque(vs, vp, speed, accel, cos_g, sin_g, mass)
     gear = select_gear(vs, vp, gears, fl_w, fl_t, speed, tq_w, prescribed)
     tq_gb, ratio = gearbox_to_engine(vs, vp, gears, tq_w, gear)
@@ -235,15 +246,21 @@ def engine(vs, vp, gears, fl_w, fl_t, ip, speed, accel, grade, prescribed):
     tq_inertia = vs[V_ENGINE_J] * accel / r * ratio if closed else 0.0
     tq_alt = vp[VP_ELOAD] / (omega * vp[VP_ALT])
     tq_ic = tq_gb + tq_inertia + tq_alt
-    d_tq_w = wheel_torque(vs, vp, speed, accel, cos_g, sin_g, mass + ip[IP_ADDED]) - tq_w
-    tq_gb_m, _ = gearbox_to_engine(vs, vp, gears, tq_w + d_tq_w, gear)
-    if slipping and tq_gb_m < 0.0:
-        tq_gb_m = 0.0
-    tq_mass = tq_gb_m - tq_gb
     fuel_cut = closed and (tq_ic < 0.0) and (omega >= vs[V_FC_MIN])
     fuel = fuel_rate(vs, vp, fl_w, fl_t, tq_ic, omega, fuel_cut)
     exceeded = (tq_ic > interp(omega, fl_w, fl_t) * (1.0 + 1e-9)) or (omega > vs[V_MAX_SPEED])
-    return omega, tq_ic, tq_mass, gear, fuel_cut, fuel, tq_w, omega_w, exceeded
+    return omega, tq_ic, gear, fuel_cut, fuel, tq_w, omega_w, exceeded, tq_gb, slipping
+
+
+@njit(cache=True, error_model="numpy")
+def engine_mass(vs, vp, gears, speed, accel, cos_g, sin_g, tq_w, gear, slipping, tq_gb, added):
+    """The engine torque of the added mass (engine()'s tq_mass), from engine_base's
+    tq_w, gear, slipping and tq_gb."""
+    d_tq_w = wheel_torque(vs, vp, speed, accel, cos_g, sin_g, vp[VP_MASS] + added) - tq_w
+    tq_gb_m, _ = gearbox_to_engine(vs, vp, gears, tq_w + d_tq_w, gear)
+    if slipping and tq_gb_m < 0.0:
+        tq_gb_m = 0.0
+    return tq_gb_m - tq_gb
 
 
 # -- coolant (coolant.py) -------------------------------------------------------------------
@@ -358,6 +375,87 @@ def exhaust(es, ep, seg, walls, walls_new, fuel_rate_kg_s, speed, t_eng, t_amb, 
     return m_dot, t_cly, t_gas, q_in_total, q_out_total
 
 
+@njit(cache=True, error_model="numpy")
+def exhaust_block(nb, es, ep, seg, walls, fuel, speed, t_eng, t_amb_4, pr_04, t_amb, dt, res, x):
+    """exhaust() for variants 0..nb-1 of a block, variant index innermost: walls
+    (n_seg, B) advanced in place; fuel, t_eng (B,); ep (N_EP, B) the per-variant
+    parameters; pr_04 = es[E_PR] ** 0.4 and t_amb_4 = t_amb ** 4.0 as exhaust() computes
+    them. res (3, B) receives m_dot, t_cly, t_gas_out; x (8, B) is scratch. The same
+    operations per variant as exhaust() (its heat totals, unused by the run, left out);
+    the libm calls are in loops of their own."""
+    afr1 = 1.0 + es[E_AFR]
+    t_max = es[E_T_MAX]
+    h_out = es[E_H_STILL] + es[E_H_SPEED] * speed
+    cpg = es[E_CP]
+    f_eps = es[E_F_EPS]
+    t_ref = es[E_T_REF]
+    mu_ref = es[E_MU_REF]
+    k_ref = es[E_K_REF]
+    mu_exp = es[E_MU_EXP]
+    k_exp = es[E_K_EXP]
+    nu_cat = es[E_NU_CAT]
+    h_eng = es[E_H_ENG]
+    h_mat = es[E_H_MAT]
+    for b in range(nb):
+        m_dot = afr1 * fuel[b]
+        res[0, b] = m_dot
+        t_cly = min(ep[EP_K0, b] + ep[EP_K1, b] * m_dot, t_max)
+        res[1, b] = t_cly
+        res[2, b] = t_cly
+    for i in range(seg.shape[1]):
+        c_dt = seg[SEG_CAP, i] / dt
+        d = seg[SEG_D, i]
+        runners = seg[SEG_RUNNERS, i]
+        inner = seg[SEG_INNER, i]
+        sub = seg[SEG_SUB_AREA, i]
+        chan = seg[SEG_CHANNEL, i]
+        a_out = seg[SEG_OUTER, i]
+        g_amb = h_out * a_out
+        g_eng = h_eng * inner * seg[SEG_CONTACT, i]
+        for b in range(nb):
+            x[0, b] = res[2, b] / t_ref
+        for b in range(nb):
+            x[1, b] = x[0, b] ** mu_exp
+        for b in range(nb):
+            x[2, b] = x[0, b] ** k_exp
+        for b in range(nb):
+            x[5, b] = walls[i, b] ** 3.0
+        for b in range(nb):
+            mu = mu_ref * x[1, b]
+            x[1, b] = 4.0 * (res[0, b] / runners) / (math.pi * d * mu)
+        for b in range(nb):
+            x[3, b] = x[1, b] ** 0.8
+        for b in range(nb):
+            m_dot = res[0, b]
+            mc = m_dot * cpg
+            k = k_ref * x[2, b]
+            h_pipe = ep[EP_PULS, b] * 0.023 * x[3, b] * pr_04 * k / d
+            ha = h_pipe * inner
+            if sub > 0.0:
+                ha = ha + nu_cat * k / chan * sub
+            x[4, b] = -(ha / max(mc, 1e-12))
+        for b in range(nb):
+            x[4, b] = math.expm1(x[4, b])
+        for b in range(nb):
+            m_dot = res[0, b]
+            mc = m_dot * cpg
+            g = mc * -x[4, b]
+            t_gas = res[2, b]
+            t_old = walls[i, b]
+            g_rad = f_eps * STEFAN_BOLTZMANN * a_out * x[5, b]
+            g_skin = g_amb + g_rad
+            t_mix = (g_amb * t_amb + f_eps * STEFAN_BOLTZMANN * a_out * t_amb_4) / g_skin
+            if sub > 0.0:
+                g_mat = h_mat * a_out
+                g_ext = g_skin * g_mat / (g_skin + g_mat)
+            else:
+                g_ext = g_skin
+            t_new = (c_dt * t_old + g * t_gas + g_ext * t_mix + g_eng * t_eng[b]) / (c_dt + g + g_ext + g_eng)
+            q_in = g * (t_gas - t_new)
+            res[2, b] = t_gas - q_in / max(mc, 1e-300) if mc > 0.0 else t_new
+            walls[i, b] = t_new
+
+
 # -- integration (integration.py) -------------------------------------------------------------
 
 @njit(cache=True, error_model="numpy")
@@ -367,21 +465,28 @@ def electrical(isc, ip, flags, p_out, dp, omega, tq_base, tq_added, pump_w):
     (integration.pump_power_w, or the optimal-pump choice). With the electrical-load cap
     (isc[I_CAP]) only the DC-DC output up to the car's demand (electrical load plus the
     added pump) relieves the alternator; the rest is p_unused."""
-    eta = ip[IP_DCDC] if flags[F_DCDC] else 1.0
+    return electrical_of(isc, ip[IP_DCDC], ip[IP_BPSCALE], ip[IP_LOAD], ip[IP_ALT], flags, p_out, dp, omega,
+                         tq_base, tq_added, pump_w)
+
+
+@njit(cache=True, error_model="numpy")
+def electrical_of(isc, dcdc, bp_scale, load, alt, flags, p_out, dp, omega, tq_base, tq_added, pump_w):
+    """electrical() with the variant's integration fields as scalars."""
+    eta = dcdc if flags[F_DCDC] else 1.0
     if flags[F_BACK]:
-        p_back = isc[I_WORK] * (ip[IP_BPSCALE] * dp) * isc[I_DISP] * omega / FOUR_PI
+        p_back = isc[I_WORK] * (bp_scale * dp) * isc[I_DISP] * omega / FOUR_PI
     else:
         p_back = 0.0
     p_pump = pump_w if flags[F_PUMP] else 0.0
     if isc[I_CAP] != 0.0:
         avail = p_out * eta
-        used = min(avail, ip[IP_LOAD] + p_pump)
+        used = min(avail, load + p_pump)
         p_unused = avail - used
         p_mod = used - p_back - p_pump
     else:
         p_unused = 0.0
         p_mod = p_out * eta - p_back - p_pump
-    relief = p_mod / (omega * ip[IP_ALT])
+    relief = p_mod / (omega * alt)
     tq_mass = tq_added if flags[F_MASS] else 0.0
     tq_teg = tq_base + tq_mass - relief
     return p_out, p_mod, p_back, p_pump, eta, p_out * (1.0 - eta), relief, tq_teg, p_unused
@@ -786,19 +891,22 @@ def _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt,
                 walls, t_col, hot, cold, current,
                 out, block):
     """run_kernel with the options off, block variants at a time, stage by stage: every
-    variant's operations are those of _run_variants in the same order (teg_block is
-    teg_variant over a block), only the loops over variants and stages are exchanged."""
+    variant's operations are those of _run_variants in the same order (exhaust_block and
+    teg_block are exhaust() and teg_variant over a block; engine() is engine_base, once
+    per step for a shared vehicle table, and engine_mass), only the loops over variants
+    and stages are exchanged. Per-variant parameters are copied into (B,) vectors once
+    per block: no row views (each costs a reference count pair) in the step loop."""
     n_steps = speed.shape[0]
     n_var = t_col.shape[0]
     n_seg = hot.shape[1]
     n_wall = walls.shape[1]
     B = min(block, n_var)
-    # per-variant (B,) vectors of one step
-    f = np.empty((24, B))
-    om_, tq_, tqm_, fuel_, cut_, exc_, gear_ = f[0], f[1], f[2], f[3], f[4], f[5], f[6]
-    cnew_, cin_, cm_, mdot_, tcly_, tgas_ = f[7], f[8], f[9], f[10], f[11], f[12]
-    htc_, darcy_, cua_, cur_, tcol_ = f[13], f[14], f[15], f[16], f[17]
-    fb_, ft_ = f[18], f[19]
+    # per-variant (B,) vectors
+    f = np.empty((32, B))
+    ep_b = np.empty((N_EP, B))
+    walls_b = np.empty((n_wall, B))
+    exh = np.empty((3, B))
+    exh_x = np.empty((8, B))
     hot_a = np.empty((n_seg, B))
     cold_a = np.empty((n_seg, B))
     hot_b = np.empty((n_seg, B))
@@ -807,93 +915,125 @@ def _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt,
     work = np.empty((TK.N_BWORK, n_seg, B))
     vec = np.empty((TK.N_BVEC, B))
     cp_gas = tsc[TK.CP_GAS]
+    shared_v = vpt.shape[0] == 1
+    shared_c = cpt.shape[0] == 1
+    vp0 = vpt[0]
+    cp0 = cpt[0]
+    pr_04 = es[E_PR] ** 0.4  # as exhaust() computes them
+    t_amb_4 = t_amb ** 4.0
     for start in range(0, n_var, B):
         nb = min(B, n_var - start)
-        # the block's state and per-variant TEG parameters, variant index innermost
+        # the block's state and per-variant parameters
         for b in range(nb):
             v = start + b
             tp = tpt[v if tpt.shape[0] > 1 else 0]
-            htc_[b] = tp[TP_HTC]
-            darcy_[b] = tp[TP_DARCY]
-            cua_[b] = tp[TP_COLD_UA]
-            cur_[b] = current[v]
-            tcol_[b] = t_col[v]
-            fb_[b] = 0.0
-            ft_[b] = 0.0
+            ip = ipt[v if ipt.shape[0] > 1 else 0]
+            ep = ept[v if ept.shape[0] > 1 else 0]
+            f[0, b] = tp[TP_HTC]
+            f[1, b] = tp[TP_DARCY]
+            f[2, b] = tp[TP_COLD_UA]
+            f[3, b] = current[v]
+            f[4, b] = t_col[v]
+            f[5, b] = 0.0  # fuel, baseline
+            f[6, b] = 0.0  # fuel, with the TEG
+            f[7, b] = ip[IP_ADDED]
+            f[8, b] = ip[IP_PUMP]
+            f[9, b] = ip[IP_DCDC]
+            f[10, b] = ip[IP_BPSCALE]
+            f[11, b] = ip[IP_LOAD]
+            f[12, b] = ip[IP_ALT]
+            for j in range(N_EP):
+                ep_b[j, b] = ep[j]
+            for s in range(n_wall):
+                walls_b[s, b] = walls[v, s]
             for s in range(n_seg):
                 hot_a[s, b] = hot[v, s]
                 cold_a[s, b] = cold[v, s]
         for k in range(n_steps):
             sp = speed[k]
-            # engine, coolant, exhaust: the per-variant functions
+            ak = accel[k]
+            cos_g = math.cos(grade[k])
+            sin_g = math.sin(grade[k])
+            # engine
+            if shared_v:
+                om, tq, g, cut, fuel, tqw, omw, exc, tq_gb, slip = engine_base(vs, vp0, gears, fl_w, fl_t, sp, ak,
+                                                                                cos_g, sin_g, prescribed[k])
+                for b in range(nb):
+                    f[13, b] = om
+                    f[14, b] = tq
+                    f[15, b] = engine_mass(vs, vp0, gears, sp, ak, cos_g, sin_g, tqw, g, slip, tq_gb, f[7, b])
+                    f[16, b] = g
+                    f[17, b] = 1.0 if cut else 0.0
+                    f[18, b] = fuel
+                    f[19, b] = 1.0 if exc else 0.0
+            else:
+                for b in range(nb):
+                    vp = vpt[start + b]
+                    om, tq, g, cut, fuel, tqw, omw, exc, tq_gb, slip = engine_base(vs, vp, gears, fl_w, fl_t, sp,
+                                                                                    ak, cos_g, sin_g, prescribed[k])
+                    f[13, b] = om
+                    f[14, b] = tq
+                    f[15, b] = engine_mass(vs, vp, gears, sp, ak, cos_g, sin_g, tqw, g, slip, tq_gb, f[7, b])
+                    f[16, b] = g
+                    f[17, b] = 1.0 if cut else 0.0
+                    f[18, b] = fuel
+                    f[19, b] = 1.0 if exc else 0.0
+            # coolant
             for b in range(nb):
-                v = start + b
-                vp = vpt[v if vpt.shape[0] > 1 else 0]
-                cp = cpt[v if cpt.shape[0] > 1 else 0]
-                ep = ept[v if ept.shape[0] > 1 else 0]
-                ip = ipt[v if ipt.shape[0] > 1 else 0]
-                om, tq, tqm, g, cut, fuel, tqw, omw, exc = engine(vs, vp, gears, fl_w, fl_t, ip, sp, accel[k],
-                                                                   grade[k], prescribed[k])
-                om_[b] = om
-                tq_[b] = tq
-                tqm_[b] = tqm
-                gear_[b] = g
-                cut_[b] = 1.0 if cut else 0.0
-                fuel_[b] = fuel
-                exc_[b] = 1.0 if exc else 0.0
-                c_new, c_in, c_m, c_x = coolant(cs, cp, tcol_[b], fuel, dt)
-                cnew_[b] = c_new
-                cin_[b] = c_in
-                cm_[b] = c_m
-                m_dot, t_cly, t_gas, q_in, q_out = exhaust(es, ep, seg, walls[v], walls[v], fuel, sp, c_new, t_amb,
-                                                           dt)
-                mdot_[b] = m_dot
-                tcly_[b] = t_cly
-                tgas_[b] = t_gas
-            # the TEG of the block
-            TK.teg_block(nb, hot_a, cold_a, cur_, mdot_, tgas_, cm_, cin_, dt, htc_, darcy_, cua_, tsc, tpolys,
+                if shared_c:
+                    c_new, c_in, c_m, c_x = coolant(cs, cp0, f[4, b], f[18, b], dt)
+                else:
+                    c_new, c_in, c_m, c_x = coolant(cs, cpt[start + b], f[4, b], f[18, b], dt)
+                f[20, b] = c_new
+                f[21, b] = c_in
+                f[22, b] = c_m
+            # exhaust, TEG
+            exhaust_block(nb, es, ep_b, seg, walls_b, f[18], sp, f[20], t_amb_4, pr_04, t_amb, dt, exh, exh_x)
+            TK.teg_block(nb, hot_a, cold_a, f[3], exh[0], exh[2], f[22], f[21], dt, f[0], f[1], f[2], tsc, tpolys,
                          tout, hot_b, cold_b, work, vec)
             hot_a, hot_b = hot_b, hot_a
             cold_a, cold_b = cold_b, cold_a
             # electrical, fuel, new state, record
             for b in range(nb):
                 v = start + b
-                vp = vpt[v if vpt.shape[0] > 1 else 0]
-                ip = ipt[v if ipt.shape[0] > 1 else 0]
-                om = om_[b]
-                cut = cut_[b] != 0.0
-                fuel = fuel_[b]
-                pump_w = ip[IP_PUMP]
-                _, p_mod, p_back, p_pump, _, _, _, tq_teg, p_unused = electrical(
-                    isc, ip, flags, tout[TK.O_POWER, b], tout[TK.O_DP, b], om, tq_[b], tqm_[b], pump_w)
-                rate_teg = fuel_rate(vs, vp, fl_w, fl_t, tq_teg, om, cut)
+                om = f[13, b]
+                cut = f[17, b] != 0.0
+                fuel = f[18, b]
+                pump_w = f[8, b]
+                _, p_mod, p_back, p_pump, _, _, _, tq_teg, p_unused = electrical_of(
+                    isc, f[9, b], f[10, b], f[11, b], f[12, b], flags, tout[TK.O_POWER, b], tout[TK.O_DP, b], om,
+                    f[14, b], f[15, b], pump_w)
+                if shared_v:
+                    rate_teg = fuel_rate(vs, vp0, fl_w, fl_t, tq_teg, om, cut)
+                else:
+                    rate_teg = fuel_rate(vs, vpt[v], fl_w, fl_t, tq_teg, om, cut)
                 if not pre[k]:
-                    fb_[b] = fb_[b] + fuel * dt
-                    ft_[b] = ft_[b] + rate_teg * dt
-                tcol_[b] = cnew_[b]
-                cur_[b] = tout[TK.O_ISTRING, b]
+                    f[5, b] = f[5, b] + fuel * dt
+                    f[6, b] = f[6, b] + rate_teg * dt
+                f[4, b] = f[20, b]
+                f[3, b] = tout[TK.O_ISTRING, b]
                 x = 1.0  # teg_controlled with the options off: all the gas through the TEG
                 out[0, k, v] = time_s[k]
                 out[1, k, v] = sp
-                out[2, k, v] = accel[k]
+                out[2, k, v] = ak
                 out[3, k, v] = om
-                out[4, k, v] = tq_[b]
-                out[5, k, v] = tqm_[b]
-                out[6, k, v] = gear_[b]
-                out[7, k, v] = cut_[b]
+                out[4, k, v] = f[14, b]
+                out[5, k, v] = f[15, b]
+                out[6, k, v] = f[16, b]
+                out[7, k, v] = f[17, b]
                 out[8, k, v] = fuel
-                out[9, k, v] = exc_[b]
-                out[10, k, v] = mdot_[b]
-                out[11, k, v] = tcly_[b]
-                out[12, k, v] = tgas_[b]
-                out[13, k, v] = walls[v, n_wall - 1]
-                out[14, k, v] = cnew_[b]
-                out[15, k, v] = cin_[b]
-                out[16, k, v] = cm_[b]
+                out[9, k, v] = f[19, b]
+                out[10, k, v] = exh[0, b]
+                out[11, k, v] = exh[1, b]
+                out[12, k, v] = exh[2, b]
+                out[13, k, v] = walls_b[n_wall - 1, b]
+                out[14, k, v] = f[20, b]
+                out[15, k, v] = f[21, b]
+                out[16, k, v] = f[22, b]
                 for j in range(12):
                     out[17 + j, k, v] = tout[TEG_COLUMNS[j], b]
                 out[29, k, v] = 1.0 - x
-                out[30, k, v] = (1.0 - x) * mdot_[b] * cp_gas * (tgas_[b] - t_amb)
+                out[30, k, v] = (1.0 - x) * exh[0, b] * cp_gas * (exh[2, b] - t_amb)
                 out[31, k, v] = tout[TK.O_TGOUT, b]
                 out[32, k, v] = 0.0
                 out[33, k, v] = pump_w
@@ -904,13 +1044,15 @@ def _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt,
                 out[38, k, v] = p_unused
                 out[39, k, v] = fuel
                 out[40, k, v] = rate_teg
-                out[41, k, v] = fb_[b]
-                out[42, k, v] = ft_[b]
+                out[41, k, v] = f[5, b]
+                out[42, k, v] = f[6, b]
         # the block's state back
         for b in range(nb):
             v = start + b
-            t_col[v] = tcol_[b]
-            current[v] = cur_[b]
+            t_col[v] = f[4, b]
+            current[v] = f[3, b]
+            for s in range(n_wall):
+                walls[v, s] = walls_b[s, b]
             for s in range(n_seg):
                 hot[v, s] = hot_a[s, b]
                 cold[v, s] = cold_a[s, b]
