@@ -86,3 +86,28 @@ def test_run_kernel_takes_the_block_path_and_equals_each_variant_alone(model, ru
         alone = simulate.simulate_steps(_model({k: np.array([a[v]]) for k, a in values.items()}), run, ALL, 1)
         for name in KN.RECORDED:
             _assert_bits(batch[name][:, v], alone[name][:, 0], f"variant {v}: {name}")
+
+
+def test_block_path_with_every_table_per_variant(run):
+    """Vehicle, coolant, exhaust, TEG and integration tables all per variant (the block
+    path's per-variant engine, coolant and exhaust parameter branches)."""
+    base = scenario_parameters("S1")
+    n = 13
+    values = dict(_values(n))
+    for key, lo, hi in (("vehicle.mass_kg", 0.9, 1.1), ("coolant.radiator_ua_w_k", 0.8, 1.2),
+                        ("exhaust.cylinder_out_temp_offset_k", 0.95, 1.05),
+                        ("exhaust.pulsation_enhancement", 0.9, 1.1)):
+        values[key] = float(np.asarray(base[key], dtype=float)) * np.linspace(lo, hi, n)
+    model = simulate.Model.from_parameters(base.with_arrays(values))
+    assert model.vehicle.kernel_pack[1].shape[0] == n and model.coolant.kernel_pack[1].shape[0] == n
+    assert model.exhaust.kernel_pack[1].shape[0] == n
+    ref = _kernel_args(model, run, ALL, n)
+    out_ref = np.empty((KN.N_REC, run.n_steps, n))
+    KN._run_variants(*ref, out_ref)
+    blk = _kernel_args(model, run, ALL, n)
+    out_blk = np.empty((KN.N_REC, run.n_steps, n))
+    KN._run_blocks(*blk[:-6], *blk[-5:], out_blk, 8)
+    for j, name in enumerate(KN.RECORDED):
+        _assert_bits(out_blk[j], out_ref[j], name)
+    for a, b, what in zip(blk[-5:], ref[-5:], ("walls", "t_col", "hot", "cold", "current")):
+        _assert_bits(a, b, "final state " + what)
