@@ -782,10 +782,11 @@ def run_kernel(time_s, speed, accel, grade, prescribed, pre, dt,
                tsc, tpolys, tpt,
                isc, ipt, flags, osc,
                walls, t_col, hot, cold, current,
-               out):
+               out, v0):
     """Step every variant over the run. State arrays (walls (V, n_seg_exh), t_col (V,),
-    hot, cold (V, n_seg_teg), current (V,)) are advanced in place; out (N_REC, n_steps, V)
-    receives the recorded series in RECORDED order.
+    hot, cold (V, n_seg_teg), current (V,)) are advanced in place; out (N_REC, n_steps,
+    >= v0 + V) receives the recorded series in RECORDED order, variant v in column v0 + v
+    (a chunk of a batch writes its columns of the batch's table: no concatenation).
 
     Two paths, the same floats: with the options off (and quadratic property
     polynomials) blocks of BLOCK variants are stepped stage by stage with the variant
@@ -793,11 +794,11 @@ def run_kernel(time_s, speed, accel, grade, prescribed, pre, dt,
     one variant at a time through the per-variant functions (_run_variants)."""
     if osc[O_BYPASS] != 0.0 or osc[O_PUMP_OPT] != 0.0 or tpolys.shape[1] != 3:
         _run_variants(time_s, speed, accel, grade, prescribed, pre, dt, vs, vpt, gears, fl_w, fl_t, cs, cpt, es,
-                      ept, seg, t_amb, tsc, tpolys, tpt, isc, ipt, flags, osc, walls, t_col, hot, cold, current, out)
+                      ept, seg, t_amb, tsc, tpolys, tpt, isc, ipt, flags, osc, walls, t_col, hot, cold, current, out, v0)
     else:
         _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt, vs, vpt, gears, fl_w, fl_t, cs, cpt, es,
                     ept, seg, t_amb, tsc, tpolys, tpt, isc, ipt, flags, walls, t_col, hot, cold, current, out,
-                    BLOCK)
+                    v0, BLOCK)
     return out
 
 
@@ -809,7 +810,7 @@ def _run_variants(time_s, speed, accel, grade, prescribed, pre, dt,
                   tsc, tpolys, tpt,
                   isc, ipt, flags, osc,
                   walls, t_col, hot, cold, current,
-                  out):
+                  out, v0):
     """run_kernel one variant at a time (every option path)."""
     n_steps = speed.shape[0]
     n_var = t_col.shape[0]
@@ -830,6 +831,7 @@ def _run_variants(time_s, speed, accel, grade, prescribed, pre, dt,
             ep = ept[v if ept.shape[0] > 1 else 0]
             tp = tpt[v if tpt.shape[0] > 1 else 0]
             ip = ipt[v if ipt.shape[0] > 1 else 0]
+            o = v0 + v
             om, tq, tqm, g, cut, fuel, tqw, omw, exc = engine(vs, vp, gears, fl_w, fl_t, ip, sp, accel[k],
                                                                grade[k], prescribed[k])
             c_new, c_in, c_m, c_x = coolant(cs, cp, t_col[v], fuel, dt)
@@ -849,36 +851,36 @@ def _run_variants(time_s, speed, accel, grade, prescribed, pre, dt,
                 cold[v, s] = cold_new[s]
             current[v] = teg_out[TK.O_ISTRING]
             # record
-            out[0, k, v] = time_s[k]
-            out[1, k, v] = sp
-            out[2, k, v] = accel[k]
-            out[3, k, v] = om
-            out[4, k, v] = tq
-            out[5, k, v] = tqm
-            out[6, k, v] = g
-            out[7, k, v] = 1.0 if cut else 0.0
-            out[8, k, v] = fuel
-            out[9, k, v] = 1.0 if exc else 0.0
-            out[10, k, v] = m_dot
-            out[11, k, v] = t_cly
-            out[12, k, v] = t_gas
-            out[13, k, v] = walls[v, walls.shape[1] - 1]
-            out[14, k, v] = c_new
-            out[15, k, v] = c_in
-            out[16, k, v] = c_m
+            out[0, k, o] = time_s[k]
+            out[1, k, o] = sp
+            out[2, k, o] = accel[k]
+            out[3, k, o] = om
+            out[4, k, o] = tq
+            out[5, k, o] = tqm
+            out[6, k, o] = g
+            out[7, k, o] = 1.0 if cut else 0.0
+            out[8, k, o] = fuel
+            out[9, k, o] = 1.0 if exc else 0.0
+            out[10, k, o] = m_dot
+            out[11, k, o] = t_cly
+            out[12, k, o] = t_gas
+            out[13, k, o] = walls[v, walls.shape[1] - 1]
+            out[14, k, o] = c_new
+            out[15, k, o] = c_in
+            out[16, k, o] = c_m
             for j in range(12):
-                out[17 + j, k, v] = teg_out[TEG_COLUMNS[j]]
+                out[17 + j, k, o] = teg_out[TEG_COLUMNS[j]]
             for j in range(N_CTL):
-                out[29 + j, k, v] = ctl[j]
-            out[34, k, v] = p_mod
-            out[35, k, v] = p_back
-            out[36, k, v] = p_pump
-            out[37, k, v] = tq_teg
-            out[38, k, v] = p_unused
-            out[39, k, v] = fuel
-            out[40, k, v] = rate_teg
-            out[41, k, v] = fuel_base[v]
-            out[42, k, v] = fuel_teg[v]
+                out[29 + j, k, o] = ctl[j]
+            out[34, k, o] = p_mod
+            out[35, k, o] = p_back
+            out[36, k, o] = p_pump
+            out[37, k, o] = tq_teg
+            out[38, k, o] = p_unused
+            out[39, k, o] = fuel
+            out[40, k, o] = rate_teg
+            out[41, k, o] = fuel_base[v]
+            out[42, k, o] = fuel_teg[v]
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
@@ -889,7 +891,7 @@ def _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt,
                 tsc, tpolys, tpt,
                 isc, ipt, flags,
                 walls, t_col, hot, cold, current,
-                out, block):
+                out, v0, block):
     """run_kernel with the options off, block variants at a time, stage by stage: every
     variant's operations are those of _run_variants in the same order (exhaust_block and
     teg_block are exhaust() and teg_variant over a block; engine() is engine_base, once
@@ -996,6 +998,7 @@ def _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt,
             # electrical, fuel, new state, record
             for b in range(nb):
                 v = start + b
+                o = v0 + v
                 om = f[13, b]
                 cut = f[17, b] != 0.0
                 fuel = f[18, b]
@@ -1013,39 +1016,39 @@ def _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt,
                 f[4, b] = f[20, b]
                 f[3, b] = tout[TK.O_ISTRING, b]
                 x = 1.0  # teg_controlled with the options off: all the gas through the TEG
-                out[0, k, v] = time_s[k]
-                out[1, k, v] = sp
-                out[2, k, v] = ak
-                out[3, k, v] = om
-                out[4, k, v] = f[14, b]
-                out[5, k, v] = f[15, b]
-                out[6, k, v] = f[16, b]
-                out[7, k, v] = f[17, b]
-                out[8, k, v] = fuel
-                out[9, k, v] = f[19, b]
-                out[10, k, v] = exh[0, b]
-                out[11, k, v] = exh[1, b]
-                out[12, k, v] = exh[2, b]
-                out[13, k, v] = walls_b[n_wall - 1, b]
-                out[14, k, v] = f[20, b]
-                out[15, k, v] = f[21, b]
-                out[16, k, v] = f[22, b]
+                out[0, k, o] = time_s[k]
+                out[1, k, o] = sp
+                out[2, k, o] = ak
+                out[3, k, o] = om
+                out[4, k, o] = f[14, b]
+                out[5, k, o] = f[15, b]
+                out[6, k, o] = f[16, b]
+                out[7, k, o] = f[17, b]
+                out[8, k, o] = fuel
+                out[9, k, o] = f[19, b]
+                out[10, k, o] = exh[0, b]
+                out[11, k, o] = exh[1, b]
+                out[12, k, o] = exh[2, b]
+                out[13, k, o] = walls_b[n_wall - 1, b]
+                out[14, k, o] = f[20, b]
+                out[15, k, o] = f[21, b]
+                out[16, k, o] = f[22, b]
                 for j in range(12):
-                    out[17 + j, k, v] = tout[TEG_COLUMNS[j], b]
-                out[29, k, v] = 1.0 - x
-                out[30, k, v] = (1.0 - x) * exh[0, b] * cp_gas * (exh[2, b] - t_amb)
-                out[31, k, v] = tout[TK.O_TGOUT, b]
-                out[32, k, v] = 0.0
-                out[33, k, v] = pump_w
-                out[34, k, v] = p_mod
-                out[35, k, v] = p_back
-                out[36, k, v] = p_pump
-                out[37, k, v] = tq_teg
-                out[38, k, v] = p_unused
-                out[39, k, v] = fuel
-                out[40, k, v] = rate_teg
-                out[41, k, v] = f[5, b]
-                out[42, k, v] = f[6, b]
+                    out[17 + j, k, o] = tout[TEG_COLUMNS[j], b]
+                out[29, k, o] = 1.0 - x
+                out[30, k, o] = (1.0 - x) * exh[0, b] * cp_gas * (exh[2, b] - t_amb)
+                out[31, k, o] = tout[TK.O_TGOUT, b]
+                out[32, k, o] = 0.0
+                out[33, k, o] = pump_w
+                out[34, k, o] = p_mod
+                out[35, k, o] = p_back
+                out[36, k, o] = p_pump
+                out[37, k, o] = tq_teg
+                out[38, k, o] = p_unused
+                out[39, k, o] = fuel
+                out[40, k, o] = rate_teg
+                out[41, k, o] = f[5, b]
+                out[42, k, o] = f[6, b]
         # the block's state back
         for b in range(nb):
             v = start + b

@@ -362,27 +362,27 @@ def simulate_steps(model: Model, run: RunSteps, effects: frozenset[str], n_varia
                   np.array(run.preconditioning, dtype=np.bool_), float(s.dt_s))
     flags = effect_flags(effects)
 
-    def chunk(a: int, b: int) -> np.ndarray:
+    out = np.empty((KN.N_REC, n, nv))
+
+    def chunk(a: int, b: int) -> None:
         def rows(table: np.ndarray) -> np.ndarray:
             return table if table.shape[0] == 1 else np.ascontiguousarray(table[a:b])
 
-        out = np.empty((KN.N_REC, n, b - a))
+        # the chunk writes its columns a:b of out (no concatenation of the chunks after)
         KN.run_kernel(*cycle_args, vs, rows(vpt), gears, fl_w, fl_t, cs, rows(cpt), es, rows(ept), seg,
                       float(model.ambient_temp_k), model.teg.kernel_scalars, model.teg.kernel_polys, rows(tpt),
                       isc, rows(ipt), flags, model.options.kernel_pack, walls[a:b], t_col[a:b], hot[a:b],
-                      cold[a:b], current[a:b], out)
-        return out
+                      cold[a:b], current[a:b], out, a)
 
     n_threads = default_threads(nv) if threads is None else max(1, min(int(threads), nv))
     if n_threads == 1:
-        out = chunk(0, nv)
+        chunk(0, nv)
     else:
         from concurrent.futures import ThreadPoolExecutor
 
         bounds = np.linspace(0, nv, n_threads + 1).astype(int)
         with ThreadPoolExecutor(n_threads) as pool:
-            parts = list(pool.map(chunk, bounds[:-1], bounds[1:]))
-        out = np.concatenate(parts, axis=2)
+            list(pool.map(chunk, bounds[:-1], bounds[1:]))
     return Series({name: out[i] for i, name in enumerate(KN.RECORDED)})
 
 

@@ -67,10 +67,10 @@ def test_block_path_equals_the_per_variant_path(model, run, block):
     assert model.options.kernel_pack[KN.O_BYPASS] == 0.0 and model.options.kernel_pack[KN.O_PUMP_OPT] == 0.0
     ref = _kernel_args(model, run, ALL, N)
     out_ref = np.empty((KN.N_REC, run.n_steps, N))
-    KN._run_variants(*ref, out_ref)
+    KN._run_variants(*ref, out_ref, 0)
     blk = _kernel_args(model, run, ALL, N)
     out_blk = np.empty((KN.N_REC, run.n_steps, N))
-    KN._run_blocks(*blk[:-6], *blk[-5:], out_blk, block)
+    KN._run_blocks(*blk[:-6], *blk[-5:], out_blk, 0, block)
     for j, name in enumerate(KN.RECORDED):
         _assert_bits(out_blk[j], out_ref[j], name)
     for a, b, what in zip(blk[-5:], ref[-5:], ("walls", "t_col", "hot", "cold", "current")):
@@ -103,11 +103,29 @@ def test_block_path_with_every_table_per_variant(run):
     assert model.exhaust.kernel_pack[1].shape[0] == n
     ref = _kernel_args(model, run, ALL, n)
     out_ref = np.empty((KN.N_REC, run.n_steps, n))
-    KN._run_variants(*ref, out_ref)
+    KN._run_variants(*ref, out_ref, 0)
     blk = _kernel_args(model, run, ALL, n)
     out_blk = np.empty((KN.N_REC, run.n_steps, n))
-    KN._run_blocks(*blk[:-6], *blk[-5:], out_blk, 8)
+    KN._run_blocks(*blk[:-6], *blk[-5:], out_blk, 0, 8)
     for j, name in enumerate(KN.RECORDED):
         _assert_bits(out_blk[j], out_ref[j], name)
     for a, b, what in zip(blk[-5:], ref[-5:], ("walls", "t_col", "hot", "cold", "current")):
         _assert_bits(a, b, "final state " + what)
+
+
+def test_option_path_chunks_write_their_columns(run):
+    """With a control option on, run_kernel takes the per-variant path; chunks on threads
+    write their own columns of the batch's table (run_kernel's v0)."""
+    n = 5
+    p = scenario_parameters("S1", {"options.bypass_control": "module", "teg_module.hot_side_limit_k": 470.0})
+    model = simulate.Model.from_parameters(p.with_arrays(_values(n)))
+    assert model.options.kernel_pack[KN.O_BYPASS] != 0.0
+    short = simulate.RunSteps(run.cycle, run.steps, run.preconditioning[:150].copy())
+    one = simulate.simulate_steps(model, short, ALL, n, threads=1)
+    two = simulate.simulate_steps(model, short, ALL, n, threads=2)
+    for name in KN.RECORDED:
+        _assert_bits(two[name], one[name], name)
+    alone = simulate.simulate_steps(simulate.Model.from_parameters(
+        p.with_arrays({k: np.array([a[n - 1]]) for k, a in _values(n).items()})), short, ALL, 1)
+    for name in KN.RECORDED:
+        _assert_bits(one[name][:, n - 1], alone[name][:, 0], name)
