@@ -770,7 +770,7 @@ def fuel_kernel(vs, vpt, fl_w, fl_t, torque, omega, fuel_cut):
 
 # -- the fused run ----------------------------------------------------------------------------
 
-BLOCK = 64  # variants stepped together by the block path of run_kernel
+BLOCK = 128  # variants stepped together by the block path of run_kernel
 
 
 # nogil: simulate_steps runs chunks of variants on threads of their own
@@ -914,6 +914,7 @@ def _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt,
     hot_b = np.empty((n_seg, B))
     cold_b = np.empty((n_seg, B))
     tout = np.empty((TK.N_OUT, B))
+    rec = np.empty((N_REC, B))  # one step of the block's record, copied into out row by row
     work = np.empty((TK.N_BWORK, n_seg, B))
     vec = np.empty((TK.N_BVEC, B))
     cp_gas = tsc[TK.CP_GAS]
@@ -998,7 +999,6 @@ def _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt,
             # electrical, fuel, new state, record
             for b in range(nb):
                 v = start + b
-                o = v0 + v
                 om = f[13, b]
                 cut = f[17, b] != 0.0
                 fuel = f[18, b]
@@ -1016,39 +1016,42 @@ def _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt,
                 f[4, b] = f[20, b]
                 f[3, b] = tout[TK.O_ISTRING, b]
                 x = 1.0  # teg_controlled with the options off: all the gas through the TEG
-                out[0, k, o] = time_s[k]
-                out[1, k, o] = sp
-                out[2, k, o] = ak
-                out[3, k, o] = om
-                out[4, k, o] = f[14, b]
-                out[5, k, o] = f[15, b]
-                out[6, k, o] = f[16, b]
-                out[7, k, o] = f[17, b]
-                out[8, k, o] = fuel
-                out[9, k, o] = f[19, b]
-                out[10, k, o] = exh[0, b]
-                out[11, k, o] = exh[1, b]
-                out[12, k, o] = exh[2, b]
-                out[13, k, o] = walls_b[n_wall - 1, b]
-                out[14, k, o] = f[20, b]
-                out[15, k, o] = f[21, b]
-                out[16, k, o] = f[22, b]
+                rec[0, b] = time_s[k]
+                rec[1, b] = sp
+                rec[2, b] = ak
+                rec[3, b] = om
+                rec[4, b] = f[14, b]
+                rec[5, b] = f[15, b]
+                rec[6, b] = f[16, b]
+                rec[7, b] = f[17, b]
+                rec[8, b] = fuel
+                rec[9, b] = f[19, b]
+                rec[10, b] = exh[0, b]
+                rec[11, b] = exh[1, b]
+                rec[12, b] = exh[2, b]
+                rec[13, b] = walls_b[n_wall - 1, b]
+                rec[14, b] = f[20, b]
+                rec[15, b] = f[21, b]
+                rec[16, b] = f[22, b]
                 for j in range(12):
-                    out[17 + j, k, o] = tout[TEG_COLUMNS[j], b]
-                out[29, k, o] = 1.0 - x
-                out[30, k, o] = (1.0 - x) * exh[0, b] * cp_gas * (exh[2, b] - t_amb)
-                out[31, k, o] = tout[TK.O_TGOUT, b]
-                out[32, k, o] = 0.0
-                out[33, k, o] = pump_w
-                out[34, k, o] = p_mod
-                out[35, k, o] = p_back
-                out[36, k, o] = p_pump
-                out[37, k, o] = tq_teg
-                out[38, k, o] = p_unused
-                out[39, k, o] = fuel
-                out[40, k, o] = rate_teg
-                out[41, k, o] = f[5, b]
-                out[42, k, o] = f[6, b]
+                    rec[17 + j, b] = tout[TEG_COLUMNS[j], b]
+                rec[29, b] = 1.0 - x
+                rec[30, b] = (1.0 - x) * exh[0, b] * cp_gas * (exh[2, b] - t_amb)
+                rec[31, b] = tout[TK.O_TGOUT, b]
+                rec[32, b] = 0.0
+                rec[33, b] = pump_w
+                rec[34, b] = p_mod
+                rec[35, b] = p_back
+                rec[36, b] = p_pump
+                rec[37, b] = tq_teg
+                rec[38, b] = p_unused
+                rec[39, b] = fuel
+                rec[40, b] = rate_teg
+                rec[41, b] = f[5, b]
+                rec[42, b] = f[6, b]
+            for j in range(N_REC):
+                for b in range(nb):
+                    out[j, k, v0 + start + b] = rec[j, b]
         # the block's state back
         for b in range(nb):
             v = start + b

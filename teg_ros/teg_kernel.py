@@ -236,8 +236,8 @@ def _pq(a, b, c, t):
 N_BWORK = 10
 # rows of teg_block's per-variant scratch (N_BVEC, B)
 (BV_I, BV_SVOC, BV_SR, BV_POW, BV_THMAX, BV_THSUM, BV_TCSUM, BV_TGAS, BV_MCG, BV_X, BV_Y, BV_GCOL, BV_TCOL,
- BV_STORED) = range(14)
-N_BVEC = 14
+ BV_STORED, BV_MCC) = range(15)
+N_BVEC = 15
 
 
 @njit(cache=True, error_model="numpy")
@@ -415,11 +415,12 @@ def teg_block(nb, hot, cold, current, m_exh, t_gas_in, m_cool, t_cool_in, dt, ht
     c_cool = sc[C_COOL]
     for b in range(nb):
         mc_col = m_cool[b] / ch * c_cool
+        vec[BV_MCC, b] = mc_col
         vec[BV_GCOL, b] = -mc_col * math.expm1(-cold_ua[b] / max(mc_col, 1e-12)) if mc_col > 0.0 else 0.0
         vec[BV_TCOL, b] = t_cool_in[b]
     for s in range(n_seg - 1, -1, -1):
         for b in range(nb):
-            mc_col = m_cool[b] / ch * c_cool
+            mc_col = vec[BV_MCC, b]
             gc = vec[BV_GCOL, b]
             tcl = vec[BV_TCOL, b]
             tn = (c_cold * cold[s, b] + gc * tcl + w[BW_QC, s, b]) / (c_cold + gc)
@@ -442,7 +443,7 @@ def teg_block(nb, hot, cold, current, m_exh, t_gas_in, m_cool, t_cool_in, dt, ht
         t_col = vec[BV_TCOL, b]
         m_gas = m_exh[b] / ch
         mc_gas = m_gas * cp_gas
-        mc_col = m_cool[b] / ch * c_cool
+        mc_col = vec[BV_MCC, b]
         rho = p_amb / (r_gas * 0.5 * (tgi + tg))
         u = m_gas / (rho * free)
         v_str = across * vec[BV_SVOC, b]
