@@ -791,8 +791,10 @@ def run_kernel(time_s, speed, accel, grade, prescribed, pre, dt,
     Two paths, the same floats: with the options off (and quadratic property
     polynomials) blocks of BLOCK variants are stepped stage by stage with the variant
     index innermost (_run_blocks: vectorised module solve); with a control option on,
-    one variant at a time through the per-variant functions (_run_variants)."""
-    if osc[O_BYPASS] != 0.0 or osc[O_PUMP_OPT] != 0.0 or tpolys.shape[1] != 3:
+    or for a single variant (where the block loops only cost), one variant at a time
+    through the per-variant functions (_run_variants)."""
+    if (osc[O_BYPASS] != 0.0 or osc[O_PUMP_OPT] != 0.0 or tpolys.shape[1] != 3
+            or t_col.shape[0] == 1):
         _run_variants(time_s, speed, accel, grade, prescribed, pre, dt, vs, vpt, gears, fl_w, fl_t, cs, cpt, es,
                       ept, seg, t_amb, tsc, tpolys, tpt, isc, ipt, flags, osc, walls, t_col, hot, cold, current, out, v0)
     else:

@@ -80,6 +80,7 @@ def test_block_path_equals_the_per_variant_path(model, run, block):
 
 
 def test_run_kernel_takes_the_block_path_and_equals_each_variant_alone(model, run):
+    """A batch (the block path) against runs of one variant (run_kernel's per-variant path)."""
     batch = simulate.simulate_steps(model, run, ALL, N, threads=1)
     values = _values(N)
     for v in (0, 1, 17, 31, N - 1):
