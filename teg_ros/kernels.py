@@ -773,6 +773,12 @@ def fuel_kernel(vs, vpt, fl_w, fl_t, torque, omega, fuel_cut):
 BLOCK = 128  # variants stepped together by the block path of run_kernel
 
 
+@njit(cache=True, error_model="numpy")
+def _same_bits(a, b):
+    """a and b are the same float64, bit for bit (NaN never; 0.0 and -0.0 not)."""
+    return a == b and (a != 0.0 or math.copysign(1.0, a) == math.copysign(1.0, b))
+
+
 # nogil: simulate_steps runs chunks of variants on threads of their own
 @njit(cache=True, error_model="numpy", nogil=True)
 def run_kernel(time_s, speed, accel, grade, prescribed, pre, dt,
@@ -954,6 +960,17 @@ def _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt,
             for s in range(n_seg):
                 hot_a[s, b] = hot[v, s]
                 cold_a[s, b] = cold[v, s]
+        # Coolant and exhaust see only the engine's fuel rate, the speed and their own
+        # state: with shared vehicle, coolant and exhaust tables and the same starting
+        # state (bit for bit) every variant of the block has the same coolant and exhaust
+        # trajectory, computed once (for a sweep of TEG or integration parameters).
+        shared_ce = shared_v and shared_c and ept.shape[0] == 1
+        for b in range(1, nb):
+            if not shared_ce:
+                break
+            shared_ce = _same_bits(f[4, b], f[4, 0])
+            for s in range(n_wall):
+                shared_ce = shared_ce and _same_bits(walls_b[s, b], walls_b[s, 0])
         for k in range(n_steps):
             sp = speed[k]
             ak = accel[k]
@@ -983,8 +1000,10 @@ def _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt,
                     f[17, b] = 1.0 if cut else 0.0
                     f[18, b] = fuel
                     f[19, b] = 1.0 if exc else 0.0
-            # coolant
-            for b in range(nb):
+            # coolant, exhaust: once for the block when every variant's inputs are the
+            # same (shared_ce), else per variant
+            nc = 1 if shared_ce else nb
+            for b in range(nc):
                 if shared_c:
                     c_new, c_in, c_m, c_x = coolant(cs, cp0, f[4, b], f[18, b], dt)
                 else:
@@ -992,8 +1011,16 @@ def _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt,
                 f[20, b] = c_new
                 f[21, b] = c_in
                 f[22, b] = c_m
-            # exhaust, TEG
-            exhaust_block(nb, es, ep_b, seg, walls_b, f[18], sp, f[20], t_amb_4, pr_04, t_amb, dt, exh, exh_x)
+            exhaust_block(nc, es, ep_b, seg, walls_b, f[18], sp, f[20], t_amb_4, pr_04, t_amb, dt, exh, exh_x)
+            if shared_ce:
+                for b in range(1, nb):
+                    f[20, b] = f[20, 0]
+                    f[21, b] = f[21, 0]
+                    f[22, b] = f[22, 0]
+                    exh[0, b] = exh[0, 0]
+                    exh[1, b] = exh[1, 0]
+                    exh[2, b] = exh[2, 0]
+                    walls_b[n_wall - 1, b] = walls_b[n_wall - 1, 0]
             TK.teg_block(nb, hot_a, cold_a, f[3], exh[0], exh[2], f[22], f[21], dt, f[0], f[1], f[2], tsc, tpolys,
                          tout, hot_b, cold_b, work, vec)
             hot_a, hot_b = hot_b, hot_a
@@ -1057,10 +1084,11 @@ def _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt,
         # the block's state back
         for b in range(nb):
             v = start + b
-            t_col[v] = f[4, b]
+            bc = 0 if shared_ce else b
+            t_col[v] = f[4, bc]
             current[v] = f[3, b]
             for s in range(n_wall):
-                walls[v, s] = walls_b[s, b]
+                walls[v, s] = walls_b[s, bc]
             for s in range(n_seg):
                 hot[v, s] = hot_a[s, b]
                 cold[v, s] = cold_a[s, b]

@@ -130,3 +130,31 @@ def test_option_path_chunks_write_their_columns(run):
         p.with_arrays({k: np.array([a[n - 1]]) for k, a in _values(n).items()})), short, ALL, 1)
     for name in KN.RECORDED:
         _assert_bits(one[name][:, n - 1], alone[name][:, 0], name)
+
+
+@pytest.mark.parametrize("what", ["walls", "t_col", "signed_zero", "none"])
+def test_block_path_shares_coolant_and_exhaust_only_for_the_same_state(model, run, what):
+    """With shared vehicle, coolant and exhaust tables the block path computes the coolant
+    and exhaust once per block, only when every variant starts from the same state bit
+    for bit; a variant with another starting state gets its own trajectory."""
+    short = simulate.RunSteps(run.cycle, run.steps, run.preconditioning[:300].copy())
+    ref = _kernel_args(model, short, ALL, N)
+    if what == "walls":
+        ref[-5][N - 1, 1] += 7.0
+    elif what == "t_col":
+        ref[-4][3] += 2.0
+    elif what == "signed_zero":  # 0.0 and -0.0 compare equal but are not the same state
+        ref[-5][:, :] = 0.0
+        ref[-5][2, 0] = -0.0
+    blk = [a.copy() if isinstance(a, np.ndarray) else a for a in ref]
+    out_ref = np.empty((KN.N_REC, short.n_steps, N))
+    KN._run_variants(*ref, out_ref, 0)
+    out_blk = np.empty((KN.N_REC, short.n_steps, N))
+    KN._run_blocks(*blk[:-6], *blk[-5:], out_blk, 0, 16)
+    for j, name in enumerate(KN.RECORDED):
+        _assert_bits(out_blk[j], out_ref[j], name)
+    for a, b, w in zip(blk[-5:], ref[-5:], ("walls", "t_col", "hot", "cold", "current")):
+        _assert_bits(a, b, "final state " + w)
+    if what in ("walls", "t_col"):
+        t = out_blk[KN.RECORDED.index("exhaust.pipe_wall_temp_k")]
+        assert len(np.unique(t[-1])) > 1  # that variant's trajectory really is its own
