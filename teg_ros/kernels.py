@@ -6,7 +6,12 @@ order as the numpy version (which stays the documented model and the test oracle
 callers share these functions:
 
 - ``run_kernel``: the whole run, steps x variants, in one compiled loop (the in-process
-  solver, simulate.simulate_steps);
+  solver, simulate.simulate_steps). With the control options off it steps blocks of
+  variants stage by stage with the variant index innermost (``_run_blocks``; the TEG
+  through teg_kernel.teg_block, the exhaust through ``exhaust_block``), so that LLVM
+  vectorises the module solve over the variants; each variant's operations stay those
+  of the scalar functions, in the same order (tests/test_batch_block.py checks the floats
+  bit for bit against the per-variant path ``_run_variants``);
 - one thin batched kernel per sub-model (``engine_kernel``, ``coolant_kernel``, ...), a
   loop over variants of one step: what simulate.engine_step etc. call, i.e. what a node
   calls.

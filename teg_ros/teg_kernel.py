@@ -1,9 +1,11 @@
 """The TEG step as one compiled kernel (numba), the hot path of every run.
 
 It is the model documented in teg_ros/teg.py, written as loops so that numba compiles it.
-``teg_variant`` is the step of one variant: the in-process solver's fused loop
-(teg_ros.kernels.run_kernel) calls it directly and the TEG node through
-``teg_step_kernel`` (teg.teg_step), so both give the same floats. Material properties are evaluated by Horner's rule; integral means over
+``teg_variant`` is the step of one variant, the definition: the TEG node calls it through
+``teg_step_kernel`` (teg.teg_step) and the in-process solver's fused loop
+(teg_ros.kernels.run_kernel) directly on its option path; its block path calls
+``teg_block``, the same operations per variant in the same order over a block of variants
+(structure of arrays, vectorised), so all give the same floats. Material properties are evaluated by Horner's rule; integral means over
 [T_c, T_h] by 3-point Gauss-Legendre (exact for the quadratic Seebeck and conductivity
 polynomials, accurate to < 1e-6 for the resistivity 1/sigma). teg.solve_modules_reference
 is the plain-numpy version built on teg_ros.te_materials, against which the kernel is
@@ -226,7 +228,7 @@ def teg_step_kernel(hot, cold, current, m_exh, t_gas_in, m_cool, t_cool_in, dt, 
 # polynomial tables (the shipped ones); teg_variant stays the definition
 # (tests/test_batch_block.py checks they agree bit for bit).
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _pq(a, b, c, t):
     return (a * t + b) * t + c
 
