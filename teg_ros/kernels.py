@@ -205,12 +205,25 @@ def gearbox_to_engine(vs, vp, gears, tq_w, gear):
 
 @njit(cache=True, error_model="numpy")
 def fuel_rate(vs, vp, fl_w, fl_t, torque, omega, fuel_cut):
-    torque = max(torque, 0.0)
+    fmep, p_me_max = fuel_rate_at(vs, vp, fl_w, fl_t, omega)
+    return fuel_rate_of(vs, vp, torque, omega, fuel_cut, fmep, p_me_max)
+
+
+@njit(cache=True, error_model="numpy")
+def fuel_rate_at(vs, vp, fl_w, fl_t, omega):
+    """The part of fuel_rate() that depends on the engine speed only: (fmep, p_me_max)."""
     n_krpm = omega * RPM_PER_RAD_S / 1000.0
     fmep = vp[VP_FSCALE] * (vs[V_FRIC0] + vs[V_FRIC1] * n_krpm + vs[V_FRIC2] * n_krpm * n_krpm)
+    p_me_max = FOUR_PI * interp(omega, fl_w, fl_t) / vs[V_DISP]
+    return fmep, p_me_max
+
+
+@njit(cache=True, error_model="numpy")
+def fuel_rate_of(vs, vp, torque, omega, fuel_cut, fmep, p_me_max):
+    """fuel_rate() from fuel_rate_at's (fmep, p_me_max)."""
+    torque = max(torque, 0.0)
     disp = vs[V_DISP]
     p_me = FOUR_PI * torque / disp
-    p_me_max = FOUR_PI * interp(omega, fl_w, fl_t) / disp
     load = _clip01(p_me / p_me_max)
     pmep = vs[V_PMEP0] * (1.0 - load)
     p_mphi = max(p_me + fmep + pmep, 0.0) / vp[VP_WILLANS]
@@ -784,6 +797,18 @@ def _same_bits(a, b):
     return a == b and (a != 0.0 or math.copysign(1.0, a) == math.copysign(1.0, b))
 
 
+@njit(cache=True, error_model="numpy")
+def _rec_row(out, j, k, o0, nb, src, row):
+    for b in range(nb):
+        out[j, k, o0 + b] = src[row, b]
+
+
+@njit(cache=True, error_model="numpy")
+def _rec_fill(out, j, k, o0, nb, value):
+    for b in range(nb):
+        out[j, k, o0 + b] = value
+
+
 # nogil: simulate_steps runs chunks of variants on threads of their own
 @njit(cache=True, error_model="numpy", nogil=True)
 def run_kernel(time_s, speed, accel, grade, prescribed, pre, dt,
@@ -927,7 +952,7 @@ def _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt,
     hot_b = np.empty((n_seg, B))
     cold_b = np.empty((n_seg, B))
     tout = np.empty((TK.N_OUT, B))
-    rec = np.empty((N_REC, B))  # one step of the block's record, copied into out row by row
+    rec = np.empty((7, B))  # the step's electrical and fuel results, recorded row by row
     work = np.empty((TK.N_BWORK, n_seg, B))
     vec = np.empty((TK.N_BVEC, B))
     cp_gas = tsc[TK.CP_GAS]
@@ -1030,62 +1055,60 @@ def _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt,
                          tout, hot_b, cold_b, work, vec)
             hot_a, hot_b = hot_b, hot_a
             cold_a, cold_b = cold_b, cold_a
-            # electrical, fuel, new state, record
+            # electrical, fuel, new state
+            if shared_v:
+                fmep0, pmax0 = fuel_rate_at(vs, vp0, fl_w, fl_t, f[13, 0])
             for b in range(nb):
                 v = start + b
                 om = f[13, b]
                 cut = f[17, b] != 0.0
                 fuel = f[18, b]
-                pump_w = f[8, b]
                 _, p_mod, p_back, p_pump, _, _, _, tq_teg, p_unused = electrical_of(
                     isc, f[9, b], f[10, b], f[11, b], f[12, b], flags, tout[TK.O_POWER, b], tout[TK.O_DP, b], om,
-                    f[14, b], f[15, b], pump_w)
+                    f[14, b], f[15, b], f[8, b])
                 if shared_v:
-                    rate_teg = fuel_rate(vs, vp0, fl_w, fl_t, tq_teg, om, cut)
+                    rate_teg = fuel_rate_of(vs, vp0, tq_teg, om, cut, fmep0, pmax0)
                 else:
-                    rate_teg = fuel_rate(vs, vpt[v], fl_w, fl_t, tq_teg, om, cut)
+                    fmep, pmax = fuel_rate_at(vs, vpt[v], fl_w, fl_t, om)
+                    rate_teg = fuel_rate_of(vs, vpt[v], tq_teg, om, cut, fmep, pmax)
                 if not pre[k]:
                     f[5, b] = f[5, b] + fuel * dt
                     f[6, b] = f[6, b] + rate_teg * dt
                 f[4, b] = f[20, b]
                 f[3, b] = tout[TK.O_ISTRING, b]
                 x = 1.0  # teg_controlled with the options off: all the gas through the TEG
-                rec[0, b] = time_s[k]
-                rec[1, b] = sp
-                rec[2, b] = ak
-                rec[3, b] = om
-                rec[4, b] = f[14, b]
-                rec[5, b] = f[15, b]
-                rec[6, b] = f[16, b]
-                rec[7, b] = f[17, b]
-                rec[8, b] = fuel
-                rec[9, b] = f[19, b]
-                rec[10, b] = exh[0, b]
-                rec[11, b] = exh[1, b]
-                rec[12, b] = exh[2, b]
-                rec[13, b] = walls_b[n_wall - 1, b]
-                rec[14, b] = f[20, b]
-                rec[15, b] = f[21, b]
-                rec[16, b] = f[22, b]
-                for j in range(12):
-                    rec[17 + j, b] = tout[TEG_COLUMNS[j], b]
-                rec[29, b] = 1.0 - x
-                rec[30, b] = (1.0 - x) * exh[0, b] * cp_gas * (exh[2, b] - t_amb)
-                rec[31, b] = tout[TK.O_TGOUT, b]
-                rec[32, b] = 0.0
-                rec[33, b] = pump_w
-                rec[34, b] = p_mod
-                rec[35, b] = p_back
-                rec[36, b] = p_pump
-                rec[37, b] = tq_teg
-                rec[38, b] = p_unused
-                rec[39, b] = fuel
-                rec[40, b] = rate_teg
-                rec[41, b] = f[5, b]
-                rec[42, b] = f[6, b]
-            for j in range(N_REC):
-                for b in range(nb):
-                    out[j, k, v0 + start + b] = rec[j, b]
+                rec[0, b] = (1.0 - x) * exh[0, b] * cp_gas * (exh[2, b] - t_amb)
+                rec[1, b] = p_mod
+                rec[2, b] = p_back
+                rec[3, b] = p_pump
+                rec[4, b] = tq_teg
+                rec[5, b] = p_unused
+                rec[6, b] = rate_teg
+            # record: the step's values of the block, field by field (RECORDED order)
+            o0 = v0 + start
+            _rec_fill(out, 0, k, o0, nb, time_s[k])
+            _rec_fill(out, 1, k, o0, nb, sp)
+            _rec_fill(out, 2, k, o0, nb, ak)
+            for j in range(7):
+                _rec_row(out, 3 + j, k, o0, nb, f, 13 + j)  # omega .. full_load_exceeded
+            for j in range(3):
+                _rec_row(out, 10 + j, k, o0, nb, exh, j)  # m_dot, t_cly, t_gas
+            _rec_row(out, 13, k, o0, nb, walls_b, n_wall - 1)
+            for j in range(3):
+                _rec_row(out, 14 + j, k, o0, nb, f, 20 + j)  # coolant
+            for j in range(12):
+                _rec_row(out, 17 + j, k, o0, nb, tout, TEG_COLUMNS[j])
+            _rec_fill(out, 29, k, o0, nb, 1.0 - 1.0)  # bypass fraction 1 - x
+            _rec_row(out, 30, k, o0, nb, rec, 0)
+            _rec_row(out, 31, k, o0, nb, tout, TK.O_TGOUT)
+            _rec_fill(out, 32, k, o0, nb, 0.0)
+            _rec_row(out, 33, k, o0, nb, f, 8)  # pump power
+            for j in range(5):
+                _rec_row(out, 34 + j, k, o0, nb, rec, 1 + j)  # electrical
+            _rec_row(out, 39, k, o0, nb, f, 18)
+            _rec_row(out, 40, k, o0, nb, rec, 6)
+            _rec_row(out, 41, k, o0, nb, f, 5)
+            _rec_row(out, 42, k, o0, nb, f, 6)
         # the block's state back
         for b in range(nb):
             v = start + b
