@@ -6,7 +6,12 @@ order as the numpy version (which stays the documented model and the test oracle
 callers share these functions:
 
 - ``run_kernel``: the whole run, steps x variants, in one compiled loop (the in-process
-  solver, simulate.simulate_steps);
+  solver, simulate.simulate_steps). With the control options off it steps blocks of
+  variants stage by stage with the variant index innermost (``_run_blocks``; the TEG
+  through teg_kernel.teg_block, the exhaust through ``exhaust_block``), so that LLVM
+  vectorises the module solve over the variants; each variant's operations stay those
+  of the scalar functions, in the same order (tests/test_batch_block.py checks the floats
+  bit for bit against the per-variant path ``_run_variants``);
 - one thin batched kernel per sub-model (``engine_kernel``, ``coolant_kernel``, ...), a
   loop over variants of one step: what simulate.engine_step etc. call, i.e. what a node
   calls.
@@ -200,12 +205,25 @@ def gearbox_to_engine(vs, vp, gears, tq_w, gear):
 
 @njit(cache=True, error_model="numpy")
 def fuel_rate(vs, vp, fl_w, fl_t, torque, omega, fuel_cut):
-    torque = max(torque, 0.0)
+    fmep, p_me_max = fuel_rate_at(vs, vp, fl_w, fl_t, omega)
+    return fuel_rate_of(vs, vp, torque, omega, fuel_cut, fmep, p_me_max)
+
+
+@njit(cache=True, error_model="numpy")
+def fuel_rate_at(vs, vp, fl_w, fl_t, omega):
+    """The part of fuel_rate() that depends on the engine speed only: (fmep, p_me_max)."""
     n_krpm = omega * RPM_PER_RAD_S / 1000.0
     fmep = vp[VP_FSCALE] * (vs[V_FRIC0] + vs[V_FRIC1] * n_krpm + vs[V_FRIC2] * n_krpm * n_krpm)
+    p_me_max = FOUR_PI * interp(omega, fl_w, fl_t) / vs[V_DISP]
+    return fmep, p_me_max
+
+
+@njit(cache=True, error_model="numpy")
+def fuel_rate_of(vs, vp, torque, omega, fuel_cut, fmep, p_me_max):
+    """fuel_rate() from fuel_rate_at's (fmep, p_me_max)."""
+    torque = max(torque, 0.0)
     disp = vs[V_DISP]
     p_me = FOUR_PI * torque / disp
-    p_me_max = FOUR_PI * interp(omega, fl_w, fl_t) / disp
     load = _clip01(p_me / p_me_max)
     pmep = vs[V_PMEP0] * (1.0 - load)
     p_mphi = max(p_me + fmep + pmep, 0.0) / vp[VP_WILLANS]
@@ -217,10 +235,21 @@ def fuel_rate(vs, vp, fl_w, fl_t, torque, omega, fuel_cut):
 def engine(vs, vp, gears, fl_w, fl_t, ip, speed, accel, grade, prescribed):
     """vehicle.engine_step for one variant: (omega, tq_ic, tq_mass, gear, fuel_cut, fuel,
     tq_w, omega_w, exceeded)."""
-    r = vs[V_TYRE_R]
-    mass = vp[VP_MASS]
     cos_g = math.cos(grade)
     sin_g = math.sin(grade)
+    omega, tq_ic, gear, fuel_cut, fuel, tq_w, omega_w, exceeded, tq_gb, slipping = engine_base(
+        vs, vp, gears, fl_w, fl_t, speed, accel, cos_g, sin_g, prescribed)
+    tq_mass = engine_mass(vs, vp, gears, speed, accel, cos_g, sin_g, tq_w, gear, slipping, tq_gb, ip[IP_ADDED])
+    return omega, tq_ic, tq_mass, gear, fuel_cut, fuel, tq_w, omega_w, exceeded
+
+
+@njit(cache=True, error_model="numpy")
+def engine_base(vs, vp, gears, fl_w, fl_t, speed, accel, cos_g, sin_g, prescribed):
+    """The part of engine() that does not depend on the added mass: (omega, tq_ic, gear,
+    fuel_cut, fuel, tq_w, omega_w, exceeded, tq_gb, slipping); the same for every variant
+    of a shared vehicle table."""
+    r = vs[V_TYRE_R]
+    mass = vp[VP_MASS]
     tq_w = wheel_torque(vs, vp, speed, accel, cos_g, sin_g, mass)
     gear = select_gear(vs, vp, gears, fl_w, fl_t, speed, tq_w, prescribed)
     tq_gb, ratio = gearbox_to_engine(vs, vp, gears, tq_w, gear)
@@ -235,15 +264,21 @@ def engine(vs, vp, gears, fl_w, fl_t, ip, speed, accel, grade, prescribed):
     tq_inertia = vs[V_ENGINE_J] * accel / r * ratio if closed else 0.0
     tq_alt = vp[VP_ELOAD] / (omega * vp[VP_ALT])
     tq_ic = tq_gb + tq_inertia + tq_alt
-    d_tq_w = wheel_torque(vs, vp, speed, accel, cos_g, sin_g, mass + ip[IP_ADDED]) - tq_w
-    tq_gb_m, _ = gearbox_to_engine(vs, vp, gears, tq_w + d_tq_w, gear)
-    if slipping and tq_gb_m < 0.0:
-        tq_gb_m = 0.0
-    tq_mass = tq_gb_m - tq_gb
     fuel_cut = closed and (tq_ic < 0.0) and (omega >= vs[V_FC_MIN])
     fuel = fuel_rate(vs, vp, fl_w, fl_t, tq_ic, omega, fuel_cut)
     exceeded = (tq_ic > interp(omega, fl_w, fl_t) * (1.0 + 1e-9)) or (omega > vs[V_MAX_SPEED])
-    return omega, tq_ic, tq_mass, gear, fuel_cut, fuel, tq_w, omega_w, exceeded
+    return omega, tq_ic, gear, fuel_cut, fuel, tq_w, omega_w, exceeded, tq_gb, slipping
+
+
+@njit(cache=True, error_model="numpy")
+def engine_mass(vs, vp, gears, speed, accel, cos_g, sin_g, tq_w, gear, slipping, tq_gb, added):
+    """The engine torque of the added mass (engine()'s tq_mass), from engine_base's
+    tq_w, gear, slipping and tq_gb."""
+    d_tq_w = wheel_torque(vs, vp, speed, accel, cos_g, sin_g, vp[VP_MASS] + added) - tq_w
+    tq_gb_m, _ = gearbox_to_engine(vs, vp, gears, tq_w + d_tq_w, gear)
+    if slipping and tq_gb_m < 0.0:
+        tq_gb_m = 0.0
+    return tq_gb_m - tq_gb
 
 
 # -- coolant (coolant.py) -------------------------------------------------------------------
@@ -358,6 +393,87 @@ def exhaust(es, ep, seg, walls, walls_new, fuel_rate_kg_s, speed, t_eng, t_amb, 
     return m_dot, t_cly, t_gas, q_in_total, q_out_total
 
 
+@njit(cache=True, error_model="numpy")
+def exhaust_block(nb, es, ep, seg, walls, fuel, speed, t_eng, t_amb_4, pr_04, t_amb, dt, res, x):
+    """exhaust() for variants 0..nb-1 of a block, variant index innermost: walls
+    (n_seg, B) advanced in place; fuel, t_eng (B,); ep (N_EP, B) the per-variant
+    parameters; pr_04 = es[E_PR] ** 0.4 and t_amb_4 = t_amb ** 4.0 as exhaust() computes
+    them. res (3, B) receives m_dot, t_cly, t_gas_out; x (8, B) is scratch. The same
+    operations per variant as exhaust() (its heat totals, unused by the run, left out);
+    the libm calls are in loops of their own."""
+    afr1 = 1.0 + es[E_AFR]
+    t_max = es[E_T_MAX]
+    h_out = es[E_H_STILL] + es[E_H_SPEED] * speed
+    cpg = es[E_CP]
+    f_eps = es[E_F_EPS]
+    t_ref = es[E_T_REF]
+    mu_ref = es[E_MU_REF]
+    k_ref = es[E_K_REF]
+    mu_exp = es[E_MU_EXP]
+    k_exp = es[E_K_EXP]
+    nu_cat = es[E_NU_CAT]
+    h_eng = es[E_H_ENG]
+    h_mat = es[E_H_MAT]
+    for b in range(nb):
+        m_dot = afr1 * fuel[b]
+        res[0, b] = m_dot
+        t_cly = min(ep[EP_K0, b] + ep[EP_K1, b] * m_dot, t_max)
+        res[1, b] = t_cly
+        res[2, b] = t_cly
+    for i in range(seg.shape[1]):
+        c_dt = seg[SEG_CAP, i] / dt
+        d = seg[SEG_D, i]
+        runners = seg[SEG_RUNNERS, i]
+        inner = seg[SEG_INNER, i]
+        sub = seg[SEG_SUB_AREA, i]
+        chan = seg[SEG_CHANNEL, i]
+        a_out = seg[SEG_OUTER, i]
+        g_amb = h_out * a_out
+        g_eng = h_eng * inner * seg[SEG_CONTACT, i]
+        for b in range(nb):
+            x[0, b] = res[2, b] / t_ref
+        for b in range(nb):
+            x[1, b] = x[0, b] ** mu_exp
+        for b in range(nb):
+            x[2, b] = x[0, b] ** k_exp
+        for b in range(nb):
+            x[5, b] = walls[i, b] ** 3.0
+        for b in range(nb):
+            mu = mu_ref * x[1, b]
+            x[1, b] = 4.0 * (res[0, b] / runners) / (math.pi * d * mu)
+        for b in range(nb):
+            x[3, b] = x[1, b] ** 0.8
+        for b in range(nb):
+            m_dot = res[0, b]
+            mc = m_dot * cpg
+            k = k_ref * x[2, b]
+            h_pipe = ep[EP_PULS, b] * 0.023 * x[3, b] * pr_04 * k / d
+            ha = h_pipe * inner
+            if sub > 0.0:
+                ha = ha + nu_cat * k / chan * sub
+            x[4, b] = -(ha / max(mc, 1e-12))
+        for b in range(nb):
+            x[4, b] = math.expm1(x[4, b])
+        for b in range(nb):
+            m_dot = res[0, b]
+            mc = m_dot * cpg
+            g = mc * -x[4, b]
+            t_gas = res[2, b]
+            t_old = walls[i, b]
+            g_rad = f_eps * STEFAN_BOLTZMANN * a_out * x[5, b]
+            g_skin = g_amb + g_rad
+            t_mix = (g_amb * t_amb + f_eps * STEFAN_BOLTZMANN * a_out * t_amb_4) / g_skin
+            if sub > 0.0:
+                g_mat = h_mat * a_out
+                g_ext = g_skin * g_mat / (g_skin + g_mat)
+            else:
+                g_ext = g_skin
+            t_new = (c_dt * t_old + g * t_gas + g_ext * t_mix + g_eng * t_eng[b]) / (c_dt + g + g_ext + g_eng)
+            q_in = g * (t_gas - t_new)
+            res[2, b] = t_gas - q_in / max(mc, 1e-300) if mc > 0.0 else t_new
+            walls[i, b] = t_new
+
+
 # -- integration (integration.py) -------------------------------------------------------------
 
 @njit(cache=True, error_model="numpy")
@@ -367,21 +483,28 @@ def electrical(isc, ip, flags, p_out, dp, omega, tq_base, tq_added, pump_w):
     (integration.pump_power_w, or the optimal-pump choice). With the electrical-load cap
     (isc[I_CAP]) only the DC-DC output up to the car's demand (electrical load plus the
     added pump) relieves the alternator; the rest is p_unused."""
-    eta = ip[IP_DCDC] if flags[F_DCDC] else 1.0
+    return electrical_of(isc, ip[IP_DCDC], ip[IP_BPSCALE], ip[IP_LOAD], ip[IP_ALT], flags, p_out, dp, omega,
+                         tq_base, tq_added, pump_w)
+
+
+@njit(cache=True, error_model="numpy")
+def electrical_of(isc, dcdc, bp_scale, load, alt, flags, p_out, dp, omega, tq_base, tq_added, pump_w):
+    """electrical() with the variant's integration fields as scalars."""
+    eta = dcdc if flags[F_DCDC] else 1.0
     if flags[F_BACK]:
-        p_back = isc[I_WORK] * (ip[IP_BPSCALE] * dp) * isc[I_DISP] * omega / FOUR_PI
+        p_back = isc[I_WORK] * (bp_scale * dp) * isc[I_DISP] * omega / FOUR_PI
     else:
         p_back = 0.0
     p_pump = pump_w if flags[F_PUMP] else 0.0
     if isc[I_CAP] != 0.0:
         avail = p_out * eta
-        used = min(avail, ip[IP_LOAD] + p_pump)
+        used = min(avail, load + p_pump)
         p_unused = avail - used
         p_mod = used - p_back - p_pump
     else:
         p_unused = 0.0
         p_mod = p_out * eta - p_back - p_pump
-    relief = p_mod / (omega * ip[IP_ALT])
+    relief = p_mod / (omega * alt)
     tq_mass = tq_added if flags[F_MASS] else 0.0
     tq_teg = tq_base + tq_mass - relief
     return p_out, p_mod, p_back, p_pump, eta, p_out * (1.0 - eta), relief, tq_teg, p_unused
@@ -665,6 +788,27 @@ def fuel_kernel(vs, vpt, fl_w, fl_t, torque, omega, fuel_cut):
 
 # -- the fused run ----------------------------------------------------------------------------
 
+BLOCK = 128  # variants stepped together by the block path of run_kernel
+
+
+@njit(cache=True, error_model="numpy")
+def _same_bits(a, b):
+    """a and b are the same float64, bit for bit (NaN never; 0.0 and -0.0 not)."""
+    return a == b and (a != 0.0 or math.copysign(1.0, a) == math.copysign(1.0, b))
+
+
+@njit(cache=True, error_model="numpy")
+def _rec_row(out, j, k, o0, nb, src, row):
+    for b in range(nb):
+        out[j, k, o0 + b] = src[row, b]
+
+
+@njit(cache=True, error_model="numpy")
+def _rec_fill(out, j, k, o0, nb, value):
+    for b in range(nb):
+        out[j, k, o0 + b] = value
+
+
 # nogil: simulate_steps runs chunks of variants on threads of their own
 @njit(cache=True, error_model="numpy", nogil=True)
 def run_kernel(time_s, speed, accel, grade, prescribed, pre, dt,
@@ -674,10 +818,38 @@ def run_kernel(time_s, speed, accel, grade, prescribed, pre, dt,
                tsc, tpolys, tpt,
                isc, ipt, flags, osc,
                walls, t_col, hot, cold, current,
-               out):
+               out, v0):
     """Step every variant over the run. State arrays (walls (V, n_seg_exh), t_col (V,),
-    hot, cold (V, n_seg_teg), current (V,)) are advanced in place; out (N_REC, n_steps, V)
-    receives the recorded series in RECORDED order."""
+    hot, cold (V, n_seg_teg), current (V,)) are advanced in place; out (N_REC, n_steps,
+    >= v0 + V) receives the recorded series in RECORDED order, variant v in column v0 + v
+    (a chunk of a batch writes its columns of the batch's table: no concatenation).
+
+    Two paths, the same floats: with the options off (and quadratic property
+    polynomials) blocks of BLOCK variants are stepped stage by stage with the variant
+    index innermost (_run_blocks: vectorised module solve); with a control option on,
+    or for a single variant (where the block loops only cost), one variant at a time
+    through the per-variant functions (_run_variants)."""
+    if (osc[O_BYPASS] != 0.0 or osc[O_PUMP_OPT] != 0.0 or tpolys.shape[1] != 3
+            or t_col.shape[0] == 1):
+        _run_variants(time_s, speed, accel, grade, prescribed, pre, dt, vs, vpt, gears, fl_w, fl_t, cs, cpt, es,
+                      ept, seg, t_amb, tsc, tpolys, tpt, isc, ipt, flags, osc, walls, t_col, hot, cold, current, out, v0)
+    else:
+        _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt, vs, vpt, gears, fl_w, fl_t, cs, cpt, es,
+                    ept, seg, t_amb, tsc, tpolys, tpt, isc, ipt, flags, walls, t_col, hot, cold, current, out,
+                    v0, BLOCK)
+    return out
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def _run_variants(time_s, speed, accel, grade, prescribed, pre, dt,
+                  vs, vpt, gears, fl_w, fl_t,
+                  cs, cpt,
+                  es, ept, seg, t_amb,
+                  tsc, tpolys, tpt,
+                  isc, ipt, flags, osc,
+                  walls, t_col, hot, cold, current,
+                  out, v0):
+    """run_kernel one variant at a time (every option path)."""
     n_steps = speed.shape[0]
     n_var = t_col.shape[0]
     n_seg = hot.shape[1]
@@ -697,6 +869,7 @@ def run_kernel(time_s, speed, accel, grade, prescribed, pre, dt,
             ep = ept[v if ept.shape[0] > 1 else 0]
             tp = tpt[v if tpt.shape[0] > 1 else 0]
             ip = ipt[v if ipt.shape[0] > 1 else 0]
+            o = v0 + v
             om, tq, tqm, g, cut, fuel, tqw, omw, exc = engine(vs, vp, gears, fl_w, fl_t, ip, sp, accel[k],
                                                                grade[k], prescribed[k])
             c_new, c_in, c_m, c_x = coolant(cs, cp, t_col[v], fuel, dt)
@@ -716,34 +889,234 @@ def run_kernel(time_s, speed, accel, grade, prescribed, pre, dt,
                 cold[v, s] = cold_new[s]
             current[v] = teg_out[TK.O_ISTRING]
             # record
-            out[0, k, v] = time_s[k]
-            out[1, k, v] = sp
-            out[2, k, v] = accel[k]
-            out[3, k, v] = om
-            out[4, k, v] = tq
-            out[5, k, v] = tqm
-            out[6, k, v] = g
-            out[7, k, v] = 1.0 if cut else 0.0
-            out[8, k, v] = fuel
-            out[9, k, v] = 1.0 if exc else 0.0
-            out[10, k, v] = m_dot
-            out[11, k, v] = t_cly
-            out[12, k, v] = t_gas
-            out[13, k, v] = walls[v, walls.shape[1] - 1]
-            out[14, k, v] = c_new
-            out[15, k, v] = c_in
-            out[16, k, v] = c_m
+            out[0, k, o] = time_s[k]
+            out[1, k, o] = sp
+            out[2, k, o] = accel[k]
+            out[3, k, o] = om
+            out[4, k, o] = tq
+            out[5, k, o] = tqm
+            out[6, k, o] = g
+            out[7, k, o] = 1.0 if cut else 0.0
+            out[8, k, o] = fuel
+            out[9, k, o] = 1.0 if exc else 0.0
+            out[10, k, o] = m_dot
+            out[11, k, o] = t_cly
+            out[12, k, o] = t_gas
+            out[13, k, o] = walls[v, walls.shape[1] - 1]
+            out[14, k, o] = c_new
+            out[15, k, o] = c_in
+            out[16, k, o] = c_m
             for j in range(12):
-                out[17 + j, k, v] = teg_out[TEG_COLUMNS[j]]
+                out[17 + j, k, o] = teg_out[TEG_COLUMNS[j]]
             for j in range(N_CTL):
-                out[29 + j, k, v] = ctl[j]
-            out[34, k, v] = p_mod
-            out[35, k, v] = p_back
-            out[36, k, v] = p_pump
-            out[37, k, v] = tq_teg
-            out[38, k, v] = p_unused
-            out[39, k, v] = fuel
-            out[40, k, v] = rate_teg
-            out[41, k, v] = fuel_base[v]
-            out[42, k, v] = fuel_teg[v]
-    return out
+                out[29 + j, k, o] = ctl[j]
+            out[34, k, o] = p_mod
+            out[35, k, o] = p_back
+            out[36, k, o] = p_pump
+            out[37, k, o] = tq_teg
+            out[38, k, o] = p_unused
+            out[39, k, o] = fuel
+            out[40, k, o] = rate_teg
+            out[41, k, o] = fuel_base[v]
+            out[42, k, o] = fuel_teg[v]
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt,
+                vs, vpt, gears, fl_w, fl_t,
+                cs, cpt,
+                es, ept, seg, t_amb,
+                tsc, tpolys, tpt,
+                isc, ipt, flags,
+                walls, t_col, hot, cold, current,
+                out, v0, block):
+    """run_kernel with the options off, block variants at a time, stage by stage: every
+    variant's operations are those of _run_variants in the same order (exhaust_block and
+    teg_block are exhaust() and teg_variant over a block; engine() is engine_base, once
+    per step for a shared vehicle table, and engine_mass), only the loops over variants
+    and stages are exchanged. Per-variant parameters are copied into (B,) vectors once
+    per block: no row views (each costs a reference count pair) in the step loop."""
+    n_steps = speed.shape[0]
+    n_var = t_col.shape[0]
+    n_seg = hot.shape[1]
+    n_wall = walls.shape[1]
+    B = min(block, n_var)
+    # per-variant (B,) vectors
+    f = np.empty((32, B))
+    ep_b = np.empty((N_EP, B))
+    walls_b = np.empty((n_wall, B))
+    exh = np.empty((3, B))
+    exh_x = np.empty((8, B))
+    hot_a = np.empty((n_seg, B))
+    cold_a = np.empty((n_seg, B))
+    hot_b = np.empty((n_seg, B))
+    cold_b = np.empty((n_seg, B))
+    tout = np.empty((TK.N_OUT, B))
+    rec = np.empty((7, B))  # the step's electrical and fuel results, recorded row by row
+    work = np.empty((TK.N_BWORK, n_seg, B))
+    vec = np.empty((TK.N_BVEC, B))
+    cp_gas = tsc[TK.CP_GAS]
+    shared_v = vpt.shape[0] == 1
+    shared_c = cpt.shape[0] == 1
+    vp0 = vpt[0]
+    cp0 = cpt[0]
+    pr_04 = es[E_PR] ** 0.4  # as exhaust() computes them
+    t_amb_4 = t_amb ** 4.0
+    for start in range(0, n_var, B):
+        nb = min(B, n_var - start)
+        # the block's state and per-variant parameters
+        for b in range(nb):
+            v = start + b
+            tp = tpt[v if tpt.shape[0] > 1 else 0]
+            ip = ipt[v if ipt.shape[0] > 1 else 0]
+            ep = ept[v if ept.shape[0] > 1 else 0]
+            f[0, b] = tp[TP_HTC]
+            f[1, b] = tp[TP_DARCY]
+            f[2, b] = tp[TP_COLD_UA]
+            f[3, b] = current[v]
+            f[4, b] = t_col[v]
+            f[5, b] = 0.0  # fuel, baseline
+            f[6, b] = 0.0  # fuel, with the TEG
+            f[7, b] = ip[IP_ADDED]
+            f[8, b] = ip[IP_PUMP]
+            f[9, b] = ip[IP_DCDC]
+            f[10, b] = ip[IP_BPSCALE]
+            f[11, b] = ip[IP_LOAD]
+            f[12, b] = ip[IP_ALT]
+            for j in range(N_EP):
+                ep_b[j, b] = ep[j]
+            for s in range(n_wall):
+                walls_b[s, b] = walls[v, s]
+            for s in range(n_seg):
+                hot_a[s, b] = hot[v, s]
+                cold_a[s, b] = cold[v, s]
+        # Coolant and exhaust see only the engine's fuel rate, the speed and their own
+        # state: with shared vehicle, coolant and exhaust tables and the same starting
+        # state (bit for bit) every variant of the block has the same coolant and exhaust
+        # trajectory, computed once (for a sweep of TEG or integration parameters).
+        shared_ce = shared_v and shared_c and ept.shape[0] == 1
+        for b in range(1, nb):
+            if not shared_ce:
+                break
+            shared_ce = _same_bits(f[4, b], f[4, 0])
+            for s in range(n_wall):
+                shared_ce = shared_ce and _same_bits(walls_b[s, b], walls_b[s, 0])
+        for k in range(n_steps):
+            sp = speed[k]
+            ak = accel[k]
+            cos_g = math.cos(grade[k])
+            sin_g = math.sin(grade[k])
+            # engine
+            if shared_v:
+                om, tq, g, cut, fuel, tqw, omw, exc, tq_gb, slip = engine_base(vs, vp0, gears, fl_w, fl_t, sp, ak,
+                                                                                cos_g, sin_g, prescribed[k])
+                for b in range(nb):
+                    f[13, b] = om
+                    f[14, b] = tq
+                    f[15, b] = engine_mass(vs, vp0, gears, sp, ak, cos_g, sin_g, tqw, g, slip, tq_gb, f[7, b])
+                    f[16, b] = g
+                    f[17, b] = 1.0 if cut else 0.0
+                    f[18, b] = fuel
+                    f[19, b] = 1.0 if exc else 0.0
+            else:
+                for b in range(nb):
+                    vp = vpt[start + b]
+                    om, tq, g, cut, fuel, tqw, omw, exc, tq_gb, slip = engine_base(vs, vp, gears, fl_w, fl_t, sp,
+                                                                                    ak, cos_g, sin_g, prescribed[k])
+                    f[13, b] = om
+                    f[14, b] = tq
+                    f[15, b] = engine_mass(vs, vp, gears, sp, ak, cos_g, sin_g, tqw, g, slip, tq_gb, f[7, b])
+                    f[16, b] = g
+                    f[17, b] = 1.0 if cut else 0.0
+                    f[18, b] = fuel
+                    f[19, b] = 1.0 if exc else 0.0
+            # coolant, exhaust: once for the block when every variant's inputs are the
+            # same (shared_ce), else per variant
+            nc = 1 if shared_ce else nb
+            for b in range(nc):
+                if shared_c:
+                    c_new, c_in, c_m, c_x = coolant(cs, cp0, f[4, b], f[18, b], dt)
+                else:
+                    c_new, c_in, c_m, c_x = coolant(cs, cpt[start + b], f[4, b], f[18, b], dt)
+                f[20, b] = c_new
+                f[21, b] = c_in
+                f[22, b] = c_m
+            exhaust_block(nc, es, ep_b, seg, walls_b, f[18], sp, f[20], t_amb_4, pr_04, t_amb, dt, exh, exh_x)
+            if shared_ce:
+                for b in range(1, nb):
+                    f[20, b] = f[20, 0]
+                    f[21, b] = f[21, 0]
+                    f[22, b] = f[22, 0]
+                    exh[0, b] = exh[0, 0]
+                    exh[1, b] = exh[1, 0]
+                    exh[2, b] = exh[2, 0]
+                    walls_b[n_wall - 1, b] = walls_b[n_wall - 1, 0]
+            TK.teg_block(nb, hot_a, cold_a, f[3], exh[0], exh[2], f[22], f[21], dt, f[0], f[1], f[2], tsc, tpolys,
+                         tout, hot_b, cold_b, work, vec)
+            hot_a, hot_b = hot_b, hot_a
+            cold_a, cold_b = cold_b, cold_a
+            # electrical, fuel, new state
+            if shared_v:
+                fmep0, pmax0 = fuel_rate_at(vs, vp0, fl_w, fl_t, f[13, 0])
+            for b in range(nb):
+                v = start + b
+                om = f[13, b]
+                cut = f[17, b] != 0.0
+                fuel = f[18, b]
+                _, p_mod, p_back, p_pump, _, _, _, tq_teg, p_unused = electrical_of(
+                    isc, f[9, b], f[10, b], f[11, b], f[12, b], flags, tout[TK.O_POWER, b], tout[TK.O_DP, b], om,
+                    f[14, b], f[15, b], f[8, b])
+                if shared_v:
+                    rate_teg = fuel_rate_of(vs, vp0, tq_teg, om, cut, fmep0, pmax0)
+                else:
+                    fmep, pmax = fuel_rate_at(vs, vpt[v], fl_w, fl_t, om)
+                    rate_teg = fuel_rate_of(vs, vpt[v], tq_teg, om, cut, fmep, pmax)
+                if not pre[k]:
+                    f[5, b] = f[5, b] + fuel * dt
+                    f[6, b] = f[6, b] + rate_teg * dt
+                f[4, b] = f[20, b]
+                f[3, b] = tout[TK.O_ISTRING, b]
+                x = 1.0  # teg_controlled with the options off: all the gas through the TEG
+                rec[0, b] = (1.0 - x) * exh[0, b] * cp_gas * (exh[2, b] - t_amb)
+                rec[1, b] = p_mod
+                rec[2, b] = p_back
+                rec[3, b] = p_pump
+                rec[4, b] = tq_teg
+                rec[5, b] = p_unused
+                rec[6, b] = rate_teg
+            # record: the step's values of the block, field by field (RECORDED order)
+            o0 = v0 + start
+            _rec_fill(out, 0, k, o0, nb, time_s[k])
+            _rec_fill(out, 1, k, o0, nb, sp)
+            _rec_fill(out, 2, k, o0, nb, ak)
+            for j in range(7):
+                _rec_row(out, 3 + j, k, o0, nb, f, 13 + j)  # omega .. full_load_exceeded
+            for j in range(3):
+                _rec_row(out, 10 + j, k, o0, nb, exh, j)  # m_dot, t_cly, t_gas
+            _rec_row(out, 13, k, o0, nb, walls_b, n_wall - 1)
+            for j in range(3):
+                _rec_row(out, 14 + j, k, o0, nb, f, 20 + j)  # coolant
+            for j in range(12):
+                _rec_row(out, 17 + j, k, o0, nb, tout, TEG_COLUMNS[j])
+            _rec_fill(out, 29, k, o0, nb, 1.0 - 1.0)  # bypass fraction 1 - x
+            _rec_row(out, 30, k, o0, nb, rec, 0)
+            _rec_row(out, 31, k, o0, nb, tout, TK.O_TGOUT)
+            _rec_fill(out, 32, k, o0, nb, 0.0)
+            _rec_row(out, 33, k, o0, nb, f, 8)  # pump power
+            for j in range(5):
+                _rec_row(out, 34 + j, k, o0, nb, rec, 1 + j)  # electrical
+            _rec_row(out, 39, k, o0, nb, f, 18)
+            _rec_row(out, 40, k, o0, nb, rec, 6)
+            _rec_row(out, 41, k, o0, nb, f, 5)
+            _rec_row(out, 42, k, o0, nb, f, 6)
+        # the block's state back
+        for b in range(nb):
+            v = start + b
+            bc = 0 if shared_ce else b
+            t_col[v] = f[4, bc]
+            current[v] = f[3, b]
+            for s in range(n_wall):
+                walls[v, s] = walls_b[s, bc]
+            for s in range(n_seg):
+                hot[v, s] = hot_a[s, b]
+                cold[v, s] = cold_a[s, b]

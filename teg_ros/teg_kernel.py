@@ -1,9 +1,11 @@
 """The TEG step as one compiled kernel (numba), the hot path of every run.
 
 It is the model documented in teg_ros/teg.py, written as loops so that numba compiles it.
-``teg_variant`` is the step of one variant: the in-process solver's fused loop
-(teg_ros.kernels.run_kernel) calls it directly and the TEG node through
-``teg_step_kernel`` (teg.teg_step), so both give the same floats. Material properties are evaluated by Horner's rule; integral means over
+``teg_variant`` is the step of one variant, the definition: the TEG node calls it through
+``teg_step_kernel`` (teg.teg_step) and the in-process solver's fused loop
+(teg_ros.kernels.run_kernel) directly on its option path; its block path calls
+``teg_block``, the same operations per variant in the same order over a block of variants
+(structure of arrays, vectorised), so all give the same floats. Material properties are evaluated by Horner's rule; integral means over
 [T_c, T_h] by 3-point Gauss-Legendre (exact for the quadratic Seebeck and conductivity
 polynomials, accurate to < 1e-6 for the resistivity 1/sigma). teg.solve_modules_reference
 is the plain-numpy version built on teg_ros.te_materials, against which the kernel is
@@ -214,3 +216,252 @@ def teg_step_kernel(hot, cold, current, m_exh, t_gas_in, m_cool, t_cool_in, dt, 
         teg_variant(hot[v], cold[v], current[v], m_exh[v], t_gas_in[v], m_cool[v], t_cool_in[v], dt, htc_scale[v],
                     darcy[v], cold_ua[v], sc, c, out[v], hot_new[v], cold_new[v], tj_hot[v], work)
     return out, hot_new, cold_new, tj_hot
+
+
+# -- the TEG step of a block of variants (structure of arrays) ---------------------------
+# teg_variant's arithmetic, operation for operation in the same order for every variant,
+# with the variant index innermost: (n_seg, B) tables, (B,) vectors. The module solve
+# (properties, junction solves, sums) is straight-line over the variants, so LLVM
+# vectorises it; the heat-exchanger march keeps its libm calls (pow, tanh, expm1) in
+# loops of their own over the block, so the rest of the march vectorises and the
+# out-of-order core overlaps the calls of independent variants. Only for quadratic
+# polynomial tables (the shipped ones); teg_variant stays the definition
+# (tests/test_batch_block.py checks they agree bit for bit).
+
+@njit(cache=True, error_model="numpy")
+def _pq(a, b, c, t):
+    return (a * t + b) * t + c
+
+
+# rows of teg_block's per-segment scratch (N_BWORK, n_seg, B)
+(BW_TH, BW_TC, BW_QH, BW_QC, BW_VOC, BW_RR, BW_KK, BW_AH, BW_AC, BW_TT) = range(10)
+N_BWORK = 10
+# rows of teg_block's per-variant scratch (N_BVEC, B)
+(BV_I, BV_SVOC, BV_SR, BV_POW, BV_THMAX, BV_THSUM, BV_TCSUM, BV_TGAS, BV_MCG, BV_X, BV_Y, BV_GCOL, BV_TCOL,
+ BV_STORED, BV_MCC) = range(15)
+N_BVEC = 15
+
+
+@njit(cache=True, error_model="numpy")
+def _props_rows(c, sc, nb, w, s):
+    """_props over a block at segment s: w[BW_TH, s], w[BW_TC, s] in, the six
+    properties out. (Whole tables and an index, no row views: a view costs a reference
+    count increment and decrement.)"""
+    sp0, sp1, sp2 = c[S_P, 0], c[S_P, 1], c[S_P, 2]
+    gp0, gp1, gp2 = c[SIG_P, 0], c[SIG_P, 1], c[SIG_P, 2]
+    kp0, kp1, kp2 = c[K_P, 0], c[K_P, 1], c[K_P, 2]
+    sn0, sn1, sn2 = c[S_N, 0], c[S_N, 1], c[S_N, 2]
+    gn0, gn1, gn2 = c[SIG_N, 0], c[SIG_N, 1], c[SIG_N, 2]
+    kn0, kn1, kn2 = c[K_N, 0], c[K_N, 1], c[K_N, 2]
+    n = sc[N_COUPLES]
+    leg = sc[LEG_GEO]
+    r_ct = sc[R_CT]
+    for b in range(nb):
+        h_ = w[BW_TH, s, b]
+        c_ = w[BW_TC, s, b]
+        mid = 0.5 * (h_ + c_)
+        half = 0.5 * (h_ - c_)
+        t0 = mid + half * _GL_X0
+        t1 = mid + half * _GL_X1
+        t2 = mid + half * _GL_X2
+        k_mean = 0.0 + _GL_W0H * (_pq(kp0, kp1, kp2, t0) + _pq(kn0, kn1, kn2, t0))
+        rho_mean = 0.0 + _GL_W0H * (1.0 / _pq(gp0, gp1, gp2, t0) + 1.0 / _pq(gn0, gn1, gn2, t0))
+        s_mean = 0.0 + _GL_W0H * (_pq(sp0, sp1, sp2, t0) - _pq(sn0, sn1, sn2, t0))
+        k_mean += _GL_W1H * (_pq(kp0, kp1, kp2, t1) + _pq(kn0, kn1, kn2, t1))
+        rho_mean += _GL_W1H * (1.0 / _pq(gp0, gp1, gp2, t1) + 1.0 / _pq(gn0, gn1, gn2, t1))
+        s_mean += _GL_W1H * (_pq(sp0, sp1, sp2, t1) - _pq(sn0, sn1, sn2, t1))
+        k_mean += _GL_W2H * (_pq(kp0, kp1, kp2, t2) + _pq(kn0, kn1, kn2, t2))
+        rho_mean += _GL_W2H * (1.0 / _pq(gp0, gp1, gp2, t2) + 1.0 / _pq(gn0, gn1, gn2, t2))
+        s_mean += _GL_W2H * (_pq(sp0, sp1, sp2, t2) - _pq(sn0, sn1, sn2, t2))
+        k_legs = n * leg * k_mean
+        r = n * rho_mean / leg + r_ct
+        a_h = n * (_pq(sp0, sp1, sp2, h_) - _pq(sn0, sn1, sn2, h_))
+        a_c = n * (_pq(sp0, sp1, sp2, c_) - _pq(sn0, sn1, sn2, c_))
+        v_oc = n * s_mean * (h_ - c_)
+        w[BW_KK, s, b] = k_legs
+        w[BW_RR, s, b] = r
+        w[BW_AH, s, b] = a_h
+        w[BW_AC, s, b] = a_c
+        w[BW_VOC, s, b] = v_oc
+        w[BW_TT, s, b] = a_h * h_ - a_c * c_ - v_oc
+
+
+@njit(cache=True, error_model="numpy")
+def _junction_rows(c, sc, nb, hot, cold, vec, w, s):
+    """One fixed-point pass's junction solve over a block at segment s (teg_variant's
+    inner loop body), with the string currents vec[BV_I]."""
+    pl0, pl1, pl2 = c[K_PLATE, 0], c[K_PLATE, 1], c[K_PLATE, 2]
+    plate = sc[PLATE_GEO]
+    inv_ct_h = 1.0 / sc[K_CT_H]
+    inv_ct_c = 1.0 / sc[K_CT_C]
+    for b in range(nb):
+        i = vec[BV_I, b]
+        h_ = hot[s, b]
+        c_ = cold[s, b]
+        r_h = inv_ct_h + plate / _pq(pl0, pl1, pl2, 0.5 * (h_ + w[BW_TH, s, b]))
+        r_c = inv_ct_c + plate / _pq(pl0, pl1, pl2, 0.5 * (c_ + w[BW_TC, s, b]))
+        k_legs = w[BW_KK, s, b]
+        joule = 0.5 * i * i * w[BW_RR, s, b] + 0.5 * i * w[BW_TT, s, b]
+        a11 = 1.0 / r_h + w[BW_AH, s, b] * i + k_legs
+        a22 = 1.0 / r_c - w[BW_AC, s, b] * i + k_legs
+        b1 = h_ / r_h + joule
+        b2 = c_ / r_c + joule
+        det = a11 * a22 - k_legs * k_legs
+        w[BW_TH, s, b] = (b1 * a22 + k_legs * b2) / det
+        w[BW_TC, s, b] = (a11 * b2 + k_legs * b1) / det
+
+
+@njit(cache=True, error_model="numpy")
+def _sums_current(nb, n_seg, across, w, vec):
+    """The string's open-circuit voltage and resistance summed over the segments in
+    order, and the MPP current from them."""
+    for b in range(nb):
+        vec[BV_SVOC, b] = 0.0
+        vec[BV_SR, b] = 0.0
+    for s in range(n_seg):
+        for b in range(nb):
+            vec[BV_SVOC, b] += w[BW_VOC, s, b]
+            vec[BV_SR, b] += w[BW_RR, s, b]
+    for b in range(nb):
+        vec[BV_I, b] = max(across * vec[BV_SVOC, b], 0.0) / (2.0 * across * vec[BV_SR, b])
+
+
+@njit(cache=True, error_model="numpy")
+def teg_block(nb, hot, cold, current, m_exh, t_gas_in, m_cool, t_cool_in, dt, htc_scale, darcy, cold_ua, sc, c,
+              out, hot_new, cold_new, w, vec):
+    """teg_variant for variants 0..nb-1 of a block. hot, cold, hot_new, cold_new
+    (n_seg, B); current, m_exh, t_gas_in, m_cool, t_cool_in, htc_scale, darcy, cold_ua
+    (B,); out (N_OUT, B); w (N_BWORK, n_seg, B) and vec (N_BVEC, B) scratch. The
+    polynomial table must be quadratic (c.shape[1] == 3)."""
+    n_seg = hot.shape[0]
+    per = sc[PER_SEG]
+    across = sc[ACROSS]
+    ch = sc[CHANNELS]
+    n_iter = int(sc[ITERATIONS])
+    # -- modules
+    for s in range(n_seg):
+        for b in range(nb):
+            w[BW_TH, s, b] = hot[s, b]
+            w[BW_TC, s, b] = cold[s, b]
+        _props_rows(c, sc, nb, w, s)
+    for b in range(nb):
+        vec[BV_I, b] = current[b]
+    for _ in range(n_iter):
+        for s in range(n_seg):
+            _junction_rows(c, sc, nb, hot, cold, vec, w, s)
+        for s in range(n_seg):
+            _props_rows(c, sc, nb, w, s)
+        _sums_current(nb, n_seg, across, w, vec)
+    _sums_current(nb, n_seg, across, w, vec)
+    for b in range(nb):
+        vec[BV_POW, b] = 0.0
+        vec[BV_THMAX, b] = -1.0e300
+        vec[BV_THSUM, b] = 0.0
+        vec[BV_TCSUM, b] = 0.0
+    for s in range(n_seg):
+        for b in range(nb):
+            i = vec[BV_I, b]
+            th = w[BW_TH, s, b]
+            tc = w[BW_TC, s, b]
+            rr = w[BW_RR, s, b]
+            tt = w[BW_TT, s, b]
+            cond = w[BW_KK, s, b] * (th - tc)
+            qh = per * (w[BW_AH, s, b] * i * th + cond - 0.5 * i * i * rr - 0.5 * i * tt)
+            qc = per * (w[BW_AC, s, b] * i * tc + cond + 0.5 * i * i * rr + 0.5 * i * tt)
+            w[BW_QH, s, b] = qh
+            w[BW_QC, s, b] = qc
+            vec[BV_POW, b] += qh - qc
+            vec[BV_THMAX, b] = max(vec[BV_THMAX, b], th)
+            vec[BV_THSUM, b] += th
+            vec[BV_TCSUM, b] += tc
+    # -- heat exchangers: the libm calls in loops of their own
+    c_hot = sc[C_HOT] / dt
+    c_cold = sc[C_COLD] / dt
+    cp_gas = sc[CP_GAS]
+    k_ref = sc[K_REF]
+    t_ref = sc[T_REF]
+    k_exp = sc[K_EXP]
+    nus = sc[NUSSELT]
+    d_h = sc[D_H]
+    fin_kt = sc[FIN_K] * sc[FIN_T]
+    fin_half = sc[FIN_HALF]
+    base_area = sc[BASE_AREA]
+    fin_area = sc[FIN_AREA]
+    for b in range(nb):
+        vec[BV_TGAS, b] = t_gas_in[b]
+        vec[BV_MCG, b] = m_exh[b] / ch * cp_gas
+    for s in range(n_seg):
+        for b in range(nb):
+            vec[BV_X, b] = vec[BV_TGAS, b] / t_ref
+        for b in range(nb):
+            vec[BV_X, b] = vec[BV_X, b] ** k_exp
+        for b in range(nb):
+            k_gas = k_ref * vec[BV_X, b]
+            h = htc_scale[b] * nus * k_gas / d_h
+            vec[BV_X, b] = h
+            vec[BV_Y, b] = math.sqrt(2.0 * h / fin_kt) * fin_half
+        for b in range(nb):
+            vec[BV_Y, b] = math.tanh(vec[BV_Y, b]) / vec[BV_Y, b]
+        for b in range(nb):
+            ha = vec[BV_X, b] * (base_area + vec[BV_Y, b] * fin_area)
+            vec[BV_X, b] = -ha / max(vec[BV_MCG, b], 1e-12)
+        for b in range(nb):
+            vec[BV_X, b] = math.expm1(vec[BV_X, b])
+        for b in range(nb):
+            mc_gas = vec[BV_MCG, b]
+            tg = vec[BV_TGAS, b]
+            g = -mc_gas * vec[BV_X, b] if mc_gas > 0.0 else 0.0
+            tn = (c_hot * hot[s, b] + g * tg - w[BW_QH, s, b]) / (c_hot + g)
+            hot_new[s, b] = tn
+            vec[BV_TGAS, b] = tg - g * (tg - tn) / mc_gas if mc_gas > 0.0 else tn
+    c_cool = sc[C_COOL]
+    for b in range(nb):
+        mc_col = m_cool[b] / ch * c_cool
+        vec[BV_MCC, b] = mc_col
+        vec[BV_GCOL, b] = -mc_col * math.expm1(-cold_ua[b] / max(mc_col, 1e-12)) if mc_col > 0.0 else 0.0
+        vec[BV_TCOL, b] = t_cool_in[b]
+    for s in range(n_seg - 1, -1, -1):
+        for b in range(nb):
+            mc_col = vec[BV_MCC, b]
+            gc = vec[BV_GCOL, b]
+            tcl = vec[BV_TCOL, b]
+            tn = (c_cold * cold[s, b] + gc * tcl + w[BW_QC, s, b]) / (c_cold + gc)
+            cold_new[s, b] = tn
+            vec[BV_TCOL, b] = tcl + gc * (tn - tcl) / mc_col if mc_col > 0.0 else tn
+    for b in range(nb):
+        vec[BV_STORED, b] = 0.0
+    for s in range(n_seg):
+        for b in range(nb):
+            vec[BV_STORED, b] += c_hot * (hot_new[s, b] - hot[s, b]) + c_cold * (cold_new[s, b] - cold[s, b])
+    p_amb = sc[P_AMB]
+    r_gas = sc[R_GAS]
+    free = sc[FREE_AREA]
+    strings = sc[STRINGS]
+    len_dh = sc[LENGTH] / d_h
+    for b in range(nb):
+        i = vec[BV_I, b]
+        tgi = t_gas_in[b]
+        tg = vec[BV_TGAS, b]
+        t_col = vec[BV_TCOL, b]
+        m_gas = m_exh[b] / ch
+        mc_gas = m_gas * cp_gas
+        mc_col = vec[BV_MCC, b]
+        rho = p_amb / (r_gas * 0.5 * (tgi + tg))
+        u = m_gas / (rho * free)
+        v_str = across * vec[BV_SVOC, b]
+        r_str = across * vec[BV_SR, b]
+        out[O_POWER, b] = ch * vec[BV_POW, b]
+        out[O_VOLTAGE, b] = v_str - i * r_str
+        out[O_CURRENT, b] = strings * i
+        out[O_VOC, b] = v_str
+        out[O_RINT, b] = r_str / strings
+        out[O_THMAX, b] = vec[BV_THMAX, b]
+        out[O_THMEAN, b] = vec[BV_THSUM, b] / n_seg
+        out[O_TCMEAN, b] = vec[BV_TCSUM, b] / n_seg
+        out[O_TGOUT, b] = tg
+        out[O_TCOUT, b] = t_col
+        out[O_DP, b] = 4.0 * darcy[b] * len_dh * 0.5 * rho * u * u
+        out[O_QABS, b] = ch * mc_gas * (tgi - tg)
+        out[O_QREJ, b] = ch * mc_col * (t_col - t_cool_in[b])
+        out[O_QSTORED, b] = ch * vec[BV_STORED, b]
+        out[O_ISTRING, b] = i
