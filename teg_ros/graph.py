@@ -259,6 +259,16 @@ class Progress:
             self.last_pct = pct
 
 
+def _started_at(ready_dir: Path) -> float | None:
+    """The player's time.monotonic() at its first step (nodes.common.STARTED_SUFFIX), or None."""
+    from teg_ros.nodes.common import STARTED_SUFFIX
+
+    try:
+        return float((ready_dir / ("player" + STARTED_SUFFIX)).read_text())
+    except (OSError, ValueError):
+        return None
+
+
 class _Monitor:
     """The launcher's own ROS node: progress from /fuel, node presence in the graph."""
 
@@ -474,11 +484,13 @@ def run_graph(cfg: GraphConfig, prepared: Prepared | None = None) -> GraphResult
             monitor.spin(0.05)
             now = time.monotonic()
             done = monitor.done
-            if done != last_done:
-                if first_step_s is None:
-                    first_step_s = now - t0
+            if first_step_s is None:
+                started_at = _started_at(ready_dir)  # the player's first step, if it said so
+                if started_at is not None or done:
+                    first_step_s = (started_at if started_at is not None else now) - t0
                     cpu0 = {n: _cpu_seconds(p.pid) for n, p in procs.items()}
                     cpu0["launcher"] = time.process_time()
+            if done != last_done:
                 last_done, last_progress = done, now
                 progress.update(done)
             rec = procs["recorder"]

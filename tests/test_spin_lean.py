@@ -69,3 +69,32 @@ def test_sim_time_node_follows_clock_and_a_clock_alone_wakes_nothing(probe_node,
     assert lines[:4] == expected, out
     # 4 probes, and some 30 s waits that time out: far fewer than the 160 /clock messages
     assert lines[4]["wakes"] <= 10, out
+
+
+def test_a_publisher_that_waits_for_no_reader_can_wait_for_the_known_ones(probe_node, ros_domain_id):
+    """LosslessPublisher.wait_for_known_readers (the player's /clock before its first step):
+    it returns once the writer has matched every reader the graph knows of, and names a
+    reader node that never comes."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    from teg_ros.nodes.common import GraphError, LosslessPublisher
+
+    assert json.loads(probe_node.stdout.readline()) == {"ready": True}
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=ros_domain_id, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = rclpy.create_node("clock_source", context=ctx)
+        pub = LosslessPublisher(node, "/clock", min_subscribers=0, startup_timeout_s=20.0, publish_timeout_s=5.0)
+        assert pub.poll()  # ready at once: it waits for no subscriber
+        t0 = time.monotonic()
+        pub.wait_for_known_readers({"sim_clock_node"})
+        assert time.monotonic() - t0 < 20.0
+        infos = node.get_subscriptions_info_by_topic("/clock")
+        assert "sim_clock_node" in {i.node_name for i in infos}
+        assert pub.pub.get_subscription_count() >= len(infos) >= 1
+        with pytest.raises(GraphError, match="missing: recorder"):
+            pub.wait_for_known_readers({"sim_clock_node", "recorder"}, timeout_s=0.5)
+    finally:
+        rclpy.try_shutdown(context=ctx)

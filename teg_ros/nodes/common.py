@@ -50,6 +50,10 @@ LAUNCHER_PID_ENV = "TEG_ROS_LAUNCHER_PID"
 READY_DIR_ENV = "TEG_ROS_READY_DIR"
 #: Suffix of the file a node writes there once all of its inputs are matched (watch_inputs).
 INPUTS_SUFFIX = ".inputs"
+#: Suffix of the file the player writes there as it sends its first step: its
+#: time.monotonic() (one clock for every process of the machine), the launcher's start of
+#: the run (its own /fuel monitor may match a little later).
+STARTED_SUFFIX = ".started"
 
 TOPIC_TYPES = {spec.topic: spec.msg_type for spec in msgs.TOPICS}
 CONTRACT_SUBSCRIBERS = {spec.topic: len(spec.subscribers) for spec in msgs.TOPICS}
@@ -387,6 +391,22 @@ class LosslessPublisher:
                     f"matched after {self.startup_timeout_s:g} s (is every node of the graph running?)")
             time.sleep(0.005)
 
+    def wait_for_known_readers(self, names=frozenset(), timeout_s: float | None = None) -> None:
+        """Wait until the writer has matched every reader of the topic the graph knows of,
+        those of the nodes ``names`` among them. For a publisher that waits for no
+        subscriber (/clock): its readers then get every message from the first step."""
+        deadline = time.monotonic() + (self.startup_timeout_s if timeout_s is None else timeout_s)
+        while True:
+            infos = self.node.get_subscriptions_info_by_topic(self.topic)
+            present = {info.node_name for info in infos}
+            if set(names) <= present and self.pub.get_subscription_count() >= len(infos):
+                return
+            if time.monotonic() > deadline:
+                missing = ", ".join(sorted(set(names) - present)) or "none by name"
+                raise GraphError(f"{self.topic}: the writer has matched {self.pub.get_subscription_count()} of "
+                                 f"{len(infos)} readers after {self.startup_timeout_s:g} s (missing: {missing})")
+            time.sleep(0.002)
+
     def publish(self, msg) -> None:
         from rclpy._rclpy_pybind11 import RCLError
 
@@ -492,6 +512,7 @@ class StepWindow:
         self.timer.cancel()
         self.ready()
         self.started = True
+        _report_started(self.node)
         self.pump()
 
     def pump(self) -> None:
@@ -507,6 +528,7 @@ class StepWindow:
         if self.t0 is None:
             self.ready()
             self.t0 = time.monotonic()
+            _report_started(self.node)
         due = min(self.n_steps, int((time.monotonic() - self.t0) * self.pace_hz) + 1, self.acked + self.window)
         while self.next_step < due:
             self.send(self.next_step)
@@ -882,6 +904,22 @@ def _spin(nodes, name: str, logic=None) -> None:
         prof.runcall(spin)
     finally:
         prof.dump_stats(os.path.join(out, f"{name}.prof"))
+
+
+def _report_started(node) -> None:
+    """Tell the launcher (READY_DIR_ENV) the wall-clock moment of the first step (STARTED_SUFFIX)."""
+    import os
+
+    ready_dir = os.environ.get(READY_DIR_ENV)
+    if not ready_dir:
+        return
+    path = os.path.join(ready_dir, node.get_name() + STARTED_SUFFIX)
+    try:
+        with open(path + ".tmp", "w") as f:
+            f.write(repr(time.monotonic()))
+        os.replace(path + ".tmp", path)
+    except OSError as exc:  # the launcher then dates the start by its first /fuel
+        node.get_logger().warning(f"cannot report the start in {ready_dir}: {exc}")
 
 
 def _report_ready(node) -> None:
