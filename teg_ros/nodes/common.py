@@ -28,15 +28,18 @@ import sys
 import time
 from dataclasses import dataclass
 from types import SimpleNamespace
-from typing import Any, Callable, Mapping
+from typing import TYPE_CHECKING, Any, Callable, Mapping
 
 import numpy as np
 
-from teg_ros import msgs, simulate
+from teg_ros import msgs
 from teg_ros.cycles import DriveCycle, load_cycle
 from teg_ros.errors import TegRosError
 from teg_ros.integration import parse_effects
 from teg_ros.params import ParameterSet, scenario_parameters
+
+if TYPE_CHECKING:  # imported where used: the recorder needs no physics (nor numba) at all
+    from teg_ros import simulate
 
 #: Exit codes of a node process: bad parameters, and a failure of the graph (a timeout).
 EXIT_INPUT = 2
@@ -152,6 +155,7 @@ def declare(node, name: str, default: Any):
 
 def run_context(node) -> RunContext:
     """Declare the run and physics parameters on ``node`` and build the model from them."""
+    from teg_ros import simulate
     cycle_arg = str(declare(node, "cycle", "NEDC"))
     scenario = str(declare(node, "scenario", "S1"))
     rate_hz = float(declare(node, "rate_hz", simulate.DEFAULT_RATE_HZ))
@@ -209,6 +213,8 @@ _CHAIN = ("/engine", "/coolant", "/exhaust", "/teg", "/electrical")
 def probe_kinds(ctx: RunContext, topics=_CHAIN) -> Kinds:
     """Run step 0 in-process once, as far along the chain as ``topics`` need, and note the
     kind of every value those topics carry."""
+    from teg_ros import simulate
+
     topics = [t for t in topics if t in _CHAIN]
     if not topics:
         return Kinds({})
