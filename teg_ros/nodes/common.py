@@ -462,13 +462,7 @@ def watch_inputs(node) -> None:
         subs = [x for x in node._subscriptions if x not in clock_subs]
         if not subs or any(x.get_publisher_count() < 1 for x in subs):
             return
-        path = os.path.join(ready_dir, node.get_name() + INPUTS_SUFFIX)
-        try:
-            with open(path + ".tmp", "w") as f:
-                f.write(str(os.getpid()))
-            os.replace(path + ".tmp", path)
-        except OSError as exc:  # the publishers then settle for settle_s, as without a launcher
-            node.get_logger().warning(f"cannot report matched inputs in {ready_dir}: {exc}")
+        _write_ready_file(node, INPUTS_SUFFIX, str(os.getpid()), "its publishers settle for settle_s")
         timer.cancel()
 
     timer = node.create_timer(0.01, tick, clock=_steady_clock())
@@ -913,35 +907,33 @@ def _spin(nodes, name: str, logic=None) -> None:
 
 
 def _report_started(node) -> None:
-    """Tell the launcher (READY_DIR_ENV) the wall-clock moment of the first step (STARTED_SUFFIX)."""
+    """Tell the launcher the moment of the first step (STARTED_SUFFIX: time.monotonic())."""
+    _write_ready_file(node, STARTED_SUFFIX, repr(time.monotonic()), "the launcher dates the start by its first /fuel")
+
+
+def _write_ready_file(node, suffix: str, text: str, if_not: str) -> None:
+    """Write ``<ready dir>/<node name><suffix>`` (READY_DIR_ENV, set by the launcher)
+    atomically; where it cannot be written, warn with ``if_not`` (what happens instead)."""
     import os
 
     ready_dir = os.environ.get(READY_DIR_ENV)
     if not ready_dir:
         return
-    path = os.path.join(ready_dir, node.get_name() + STARTED_SUFFIX)
+    name = node.get_name() + suffix
     try:
-        with open(path + ".tmp", "w") as f:
-            f.write(repr(time.monotonic()))
-        os.replace(path + ".tmp", path)
-    except OSError as exc:  # the launcher then dates the start by its first /fuel
-        node.get_logger().warning(f"cannot report the start in {ready_dir}: {exc}")
+        tmp = os.path.join(ready_dir, f".{name}.{os.getpid()}")
+        with open(tmp, "w") as f:
+            f.write(text)
+        os.replace(tmp, os.path.join(ready_dir, name))
+    except OSError as exc:
+        node.get_logger().warning(f"cannot write {name} in {ready_dir} ({exc}): {if_not}")
 
 
 def _report_ready(node) -> None:
-    """Tell the launcher (READY_DIR_ENV) that this node exists; written atomically."""
+    """Tell the launcher that this node exists (the file ``<node name>``, its pid)."""
     import os
 
-    ready_dir = os.environ.get(READY_DIR_ENV)
-    if not ready_dir:
-        return
-    try:
-        tmp = os.path.join(ready_dir, f".{node.get_name()}.{os.getpid()}")
-        with open(tmp, "w") as f:
-            f.write(str(os.getpid()))
-        os.replace(tmp, os.path.join(ready_dir, node.get_name()))
-    except OSError as exc:  # the graph view still shows the node: only slower to notice
-        node.get_logger().warning(f"cannot report readiness in {ready_dir}: {exc}")
+    _write_ready_file(node, "", str(os.getpid()), "the launcher sees the node in the graph, only later")
 
 
 def run_node(name: str, factory: Callable[[Any], Any], args: list[str] | None = None) -> int:
