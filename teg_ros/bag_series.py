@@ -9,6 +9,7 @@ kept, and :attr:`BagContents.error` names the damage.
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import SimpleNamespace
@@ -84,13 +85,24 @@ def read_bag(path: str | Path) -> BagContents:
 class Decoder:
     """CDR decoding with the current teg_msgs types, falling back to the bag's own message
     definition for a type recorded before its fields changed (an older bag: the fields it
-    lacks are filled in by series_from_bag)."""
+    lacks are filled in by series_from_bag). The step messages (a Header, then primitive
+    and string fields) are decoded by :class:`FlatDecoder`, several times faster than
+    rosbags' deserializer, which takes every other type and any message whose length is
+    not that of the current definition."""
 
     def __init__(self, store) -> None:
         self.store = store
         self.legacy: dict[str, Any] = {}
+        self.flat: dict[str, FlatDecoder | None] = {}
 
     def __call__(self, data, msgtype: str, schema: str | bytes = ""):
+        flat = self.flat.get(msgtype, False)
+        if flat is False:
+            flat = self.flat[msgtype] = FlatDecoder.of(self.store, msgtype)
+        if flat is not None:
+            got = flat(data)
+            if got is not None:
+                return got
         try:
             return self.store.deserialize_cdr(data, msgtype)
         except Exception:
@@ -100,6 +112,103 @@ class Decoder:
             if alt is None:
                 alt = self.legacy[msgtype] = _store_with(msgtype, schema)
             return alt.deserialize_cdr(data, msgtype)
+
+
+_STRUCT_CODES = {"bool": "?", "int8": "b", "uint8": "B", "byte": "B", "char": "B", "int16": "h", "uint16": "H",
+                 "int32": "i", "uint32": "I", "int64": "q", "uint64": "Q", "float32": "f", "float64": "d"}
+_HEAD = struct.Struct("<iII")  # header.stamp.sec, .nanosec, the frame_id's length (its NUL included)
+
+
+class FlatDecoder:
+    """A CDR (little endian) message of a std_msgs/Header followed by primitive and string
+    fields, decoded with struct into namespaces with the fields of rosbags' message
+    (``.header.stamp.sec``, ``.step``, ...; the same Python values). Each primitive is
+    aligned to its size counted from the end of the 4-byte encapsulation header; runs of
+    primitives are one struct per alignment; the message is padded to a multiple of 4
+    bytes. Returns None for bytes that are not exactly one such message (a bag recorded
+    with another definition): the caller then asks rosbags."""
+
+    def __init__(self, names: list[str], kinds: list[str | None]) -> None:
+        self.names = names
+        self.segments: list[tuple[str | None, int, int]] = []  # (None: a string | 'prim', first, end)
+        i = 0
+        while i < len(kinds):
+            if kinds[i] is None:
+                self.segments.append((None, i, i + 1))
+                i += 1
+                continue
+            j = i
+            while j < len(kinds) and kinds[j] is not None:
+                j += 1
+            self.segments.append(("prim", i, j))
+            i = j
+        self.kinds = kinds
+        self._structs: dict[tuple[int, int], tuple[struct.Struct, int]] = {}
+
+    @classmethod
+    def of(cls, store, msgtype: str) -> "FlatDecoder | None":
+        """The decoder of ``msgtype`` in ``store``, or None where its layout is another."""
+        try:
+            _, fields = store.fielddefs[msgtype]
+        except KeyError:
+            return None
+        if not fields or fields[0][0] != "header" or fields[0][1][1] != "std_msgs/msg/Header":
+            return None
+        names, kinds = [], []
+        for name, (nodetype, spec) in fields[1:]:
+            if getattr(nodetype, "name", "") != "BASE" or not isinstance(spec, tuple):
+                return None
+            typ = spec[0]
+            if typ == "string":
+                kinds.append(None)
+            elif typ in _STRUCT_CODES:
+                kinds.append(_STRUCT_CODES[typ])
+            else:
+                return None
+            names.append(name)
+        return cls(names, kinds)
+
+    def _struct(self, seg: int, pos: int) -> tuple[struct.Struct, int]:
+        key = (seg, (pos - 4) % 8)
+        got = self._structs.get(key)
+        if got is None:
+            _, a, b = self.segments[seg]
+            fmt, off = "<", pos - 4
+            for code in self.kinds[a:b]:
+                size = struct.calcsize("<" + code)
+                pad = -off % size
+                fmt += "x" * pad + code
+                off += pad + size
+            got = (struct.Struct(fmt), off - (pos - 4))
+            self._structs[key] = got
+        return got
+
+    def __call__(self, data) -> SimpleNamespace | None:
+        try:
+            if bytes(data[:2]) != b"\x00\x01":  # CDR little endian
+                return None
+            sec, nanosec, n = _HEAD.unpack_from(data, 4)
+            frame = bytes(data[16:16 + n - 1]).decode()
+            pos = 16 + n
+            values: list[Any] = []
+            for seg, (kind, _, _) in enumerate(self.segments):
+                if kind is None:
+                    pos += -(pos - 4) % 4
+                    (m,) = struct.unpack_from("<I", data, pos)
+                    values.append(bytes(data[pos + 4:pos + 4 + m - 1]).decode())
+                    pos += 4 + m
+                else:
+                    st, size = self._struct(seg, pos)
+                    values += st.unpack_from(data, pos)
+                    pos += size
+        except (struct.error, UnicodeDecodeError):
+            return None
+        # the serializer pads the whole message to a multiple of 4 bytes
+        if not (pos <= len(data) < pos + 4 and (len(data) == pos or len(data) % 4 == 0)):
+            return None
+        msg = SimpleNamespace(**dict(zip(self.names, values)))
+        msg.header = SimpleNamespace(stamp=SimpleNamespace(sec=sec, nanosec=nanosec), frame_id=frame)
+        return msg
 
 
 def _store_with(msgtype: str, schema: str | bytes):
