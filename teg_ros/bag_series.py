@@ -116,34 +116,22 @@ class Decoder:
 
 _STRUCT_CODES = {"bool": "?", "int8": "b", "uint8": "B", "byte": "B", "char": "B", "int16": "h", "uint16": "H",
                  "int32": "i", "uint32": "I", "int64": "q", "uint64": "Q", "float32": "f", "float64": "d"}
-_HEAD = struct.Struct("<iII")  # header.stamp.sec, .nanosec, the frame_id's length (its NUL included)
+_HEADER_CODES = ("i", "I", "string")  # std_msgs/Header: stamp.sec, stamp.nanosec, frame_id
 
 
 class FlatDecoder:
-    """A CDR (little endian) message of a std_msgs/Header followed by primitive and string
-    fields, decoded with struct into namespaces with the fields of rosbags' message
-    (``.header.stamp.sec``, ``.step``, ...; the same Python values). Each primitive is
-    aligned to its size counted from the end of the 4-byte encapsulation header; runs of
-    primitives are one struct per alignment; the message is padded to a multiple of 4
-    bytes. Returns None for bytes that are not exactly one such message (a bag recorded
-    with another definition): the caller then asks rosbags."""
+    """A CDR message of a std_msgs/Header followed by primitive and string fields, decoded
+    with the nodes' struct layout (teg_ros.nodes.cdr.Layout, no ROS) into namespaces with
+    the fields of rosbags' message (``.header.stamp.sec``, ``.step``, ...; the same Python
+    values). The serializer pads a message to a multiple of 4 bytes. Returns None for
+    bytes that are not exactly one such message (a bag recorded with another definition):
+    the caller then asks rosbags."""
 
-    def __init__(self, names: list[str], kinds: list[str | None]) -> None:
+    def __init__(self, names: list[str], codes: list[str]) -> None:
+        from teg_ros.nodes.cdr import Layout
+
         self.names = names
-        self.segments: list[tuple[str | None, int, int]] = []  # (None: a string | 'prim', first, end)
-        i = 0
-        while i < len(kinds):
-            if kinds[i] is None:
-                self.segments.append((None, i, i + 1))
-                i += 1
-                continue
-            j = i
-            while j < len(kinds) and kinds[j] is not None:
-                j += 1
-            self.segments.append(("prim", i, j))
-            i = j
-        self.kinds = kinds
-        self._structs: dict[tuple[int, int], tuple[struct.Struct, int]] = {}
+        self.layout = Layout([*_HEADER_CODES, *codes])
 
     @classmethod
     def of(cls, store, msgtype: str) -> "FlatDecoder | None":
@@ -154,59 +142,28 @@ class FlatDecoder:
             return None
         if not fields or fields[0][0] != "header" or fields[0][1][1] != "std_msgs/msg/Header":
             return None
-        names, kinds = [], []
+        names, codes = [], []
         for name, (nodetype, spec) in fields[1:]:
             if getattr(nodetype, "name", "") != "BASE" or not isinstance(spec, tuple):
                 return None
             typ = spec[0]
-            if typ == "string":
-                kinds.append(None)
-            elif typ in _STRUCT_CODES:
-                kinds.append(_STRUCT_CODES[typ])
-            else:
+            if typ != "string" and typ not in _STRUCT_CODES:
                 return None
+            codes.append(_STRUCT_CODES.get(typ, "string"))
             names.append(name)
-        return cls(names, kinds)
-
-    def _struct(self, seg: int, pos: int) -> tuple[struct.Struct, int]:
-        key = (seg, (pos - 4) % 8)
-        got = self._structs.get(key)
-        if got is None:
-            _, a, b = self.segments[seg]
-            fmt, off = "<", pos - 4
-            for code in self.kinds[a:b]:
-                size = struct.calcsize("<" + code)
-                pad = -off % size
-                fmt += "x" * pad + code
-                off += pad + size
-            got = (struct.Struct(fmt), off - (pos - 4))
-            self._structs[key] = got
-        return got
+        return cls(names, codes)
 
     def __call__(self, data) -> SimpleNamespace | None:
+        raw = bytes(data)
         try:
-            if bytes(data[:2]) != b"\x00\x01":  # CDR little endian
-                return None
-            sec, nanosec, n = _HEAD.unpack_from(data, 4)
-            frame = bytes(data[16:16 + n - 1]).decode()
-            pos = 16 + n
-            values: list[Any] = []
-            for seg, (kind, _, _) in enumerate(self.segments):
-                if kind is None:
-                    pos += -(pos - 4) % 4
-                    (m,) = struct.unpack_from("<I", data, pos)
-                    values.append(bytes(data[pos + 4:pos + 4 + m - 1]).decode())
-                    pos += 4 + m
-                else:
-                    st, size = self._struct(seg, pos)
-                    values += st.unpack_from(data, pos)
-                    pos += size
-        except (struct.error, UnicodeDecodeError):
+            values, end = self.layout.decode_values_end(raw)
+        except (ValueError, struct.error):  # UnicodeDecodeError is a ValueError
             return None
-        # the serializer pads the whole message to a multiple of 4 bytes
-        if not (pos <= len(data) < pos + 4 and (len(data) == pos or len(data) % 4 == 0)):
+        size = len(raw) - 4
+        if not (end <= size < end + 4 and (size == end or len(raw) % 4 == 0)):
             return None
-        msg = SimpleNamespace(**dict(zip(self.names, values)))
+        sec, nanosec, frame = values[:3]
+        msg = SimpleNamespace(**dict(zip(self.names, values[3:])))
         msg.header = SimpleNamespace(stamp=SimpleNamespace(sec=sec, nanosec=nanosec), frame_id=frame)
         return msg
 

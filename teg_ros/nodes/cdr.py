@@ -77,15 +77,14 @@ def _leaves(tree, prefix=()) -> list[tuple[tuple[str, ...], str]]:
     return out
 
 
-class Codec:
-    """Encode a value list to CDR bytes and decode CDR bytes to a namespace, for one type."""
+class Layout:
+    """The CDR layout of a flat list of leaf codes (struct codes, or 'string'): runs of
+    primitives and single strings, each primitive aligned to its size counted from the
+    end of the encapsulation header. Plain struct, no ROS: the nodes' Codec and the
+    post-processor's bag decoder (teg_ros.bag_series) share it."""
 
-    def __init__(self, cls) -> None:
-        self.cls = cls
-        self.tree = _tree(cls)
-        leaves = _leaves(self.tree)
-        self.paths = [p for p, _ in leaves]
-        self.codes = [k for _, k in leaves]
+    def __init__(self, codes: Sequence[str]) -> None:
+        self.codes = list(codes)
         # segments: runs of primitives, and single strings
         self.segments: list[tuple[str, int, int]] = []  # (kind, first leaf, end leaf)
         i = 0
@@ -101,10 +100,6 @@ class Codec:
             i = j
         self._structs: dict[tuple[int, int], tuple[struct.Struct, int]] = {}
         self._fixed = len(self.segments) == 1 and self.segments[0][0] == "prim"
-        self._build = self._compile_builder()
-        self._check()
-
-    # -- layout -----------------------------------------------------------------------
 
     def _struct(self, seg: int, offset: int) -> tuple[struct.Struct, int]:
         """The struct of primitive segment ``seg`` starting at payload ``offset`` (its
@@ -123,11 +118,9 @@ class Codec:
             self._structs[key] = got
         return got
 
-    # -- encoding -----------------------------------------------------------------------
-
     def encode(self, values: Sequence[Any]) -> bytes:
-        """CDR bytes of the leaf values, in the order of ``self.paths``; numbers must
-        already be of their Python type (see :meth:`convert`)."""
+        """CDR bytes of the leaf values, in leaf order; numbers must already be of their
+        Python type (see :meth:`Codec.converters`)."""
         if self._fixed:
             st, _ = self._struct(0, 0)
             return ENCAPSULATION + st.pack(*values)
@@ -145,18 +138,19 @@ class Codec:
                 off += size
         return b"".join(parts)
 
-    def converters(self):
-        """Per leaf, the conversion rclpy's setters would accept (float, int, bool, str)."""
-        return [_CONVERT.get(c, str if c == _STRING else int) for c in self.codes]
-
-    # -- decoding -----------------------------------------------------------------------
-
     def decode_values(self, raw: bytes) -> list[Any]:
+        return self.decode_values_end(raw)[0]
+
+    def decode_values_end(self, raw: bytes) -> tuple[list[Any], int]:
+        """The leaf values, and the payload offset where the last one ends (the message
+        may be padded beyond it to a multiple of 4 bytes; a string cut short makes it
+        pass the end). ValueError for another encapsulation, struct.error for primitives
+        past the end."""
         if raw[:4] != ENCAPSULATION:
             raise ValueError(f"not little-endian plain CDR: {raw[:4]!r}")
         if self._fixed:
-            st, _ = self._struct(0, 0)
-            return list(st.unpack_from(raw, 4))
+            st, size = self._struct(0, 0)
+            return list(st.unpack_from(raw, 4)), size
         out: list[Any] = []
         off = 0
         for seg, (kind, a, b) in enumerate(self.segments):
@@ -169,7 +163,26 @@ class Codec:
                 st, size = self._struct(seg, off)
                 out += st.unpack_from(raw, 4 + off)
                 off += size
-        return out
+        return out, off
+
+
+class Codec(Layout):
+    """Encode a value list to CDR bytes and decode CDR bytes to a namespace, for one type."""
+
+    def __init__(self, cls) -> None:
+        self.cls = cls
+        self.tree = _tree(cls)
+        leaves = _leaves(self.tree)
+        self.paths = [p for p, _ in leaves]
+        super().__init__([k for _, k in leaves])
+        self._build = self._compile_builder()
+        self._check()
+
+    def converters(self):
+        """Per leaf, the conversion rclpy's setters would accept (float, int, bool, str)."""
+        return [_CONVERT.get(c, str if c == _STRING else int) for c in self.codes]
+
+    # -- decoding -----------------------------------------------------------------------
 
     def decode(self, raw: bytes) -> SimpleNamespace:
         """The message as a namespace: ``.step``, ``.header.stamp.sec``, ... (a nested
@@ -267,24 +280,21 @@ class StampedEncoder:
 
     def _flat_struct(self) -> struct.Struct | None:
         """One struct for the whole message when its only strings are the constant empty
-        frame_id (its uint32 length 1 is packed, its NUL is a pad byte), else None. The
-        padding is the codec's own (each primitive aligned to its size, counted from the
-        end of the encapsulation header)."""
+        frame_id (its uint32 length 1 is packed, its NUL is a pad byte), else None: the
+        codec's own segment structs, joined."""
         codec = self.codec
         fmt, off = "<", 0
-        for kind, a, b in codec.segments:
+        for seg, (kind, a, _) in enumerate(codec.segments):
             if kind == _STRING:
                 if self.slots[a] != ("const", ""):
                     return None
                 pad = -off % 4
                 fmt += "x" * pad + "Ix"
                 off += pad + 5
-                continue
-            for code in codec.codes[a:b]:
-                size = struct.calcsize("<" + code)
-                pad = -off % size
-                fmt += "x" * pad + code
-                off += pad + size
+            else:
+                st, size = codec._struct(seg, off)
+                fmt += st.format[1:]
+                off += size
         return struct.Struct(fmt)
 
     def _compile(self):
