@@ -22,7 +22,6 @@ from typing import Any, Iterable, Mapping
 import yaml
 
 from teg_ros import yamlio
-
 from teg_ros.errors import InputError
 
 REPO_ROOT = Path(__file__).resolve().parents[1]

@@ -46,7 +46,6 @@ class MessageWriter:
 
     def __init__(self, writer, conn) -> None:
         self.writer = writer
-        self.conn = conn
         self.storage = writer.storage
         self.cid = conn.id
 

@@ -19,7 +19,6 @@ import numpy as np
 import yaml
 
 from teg_ros import yamlio
-
 from teg_ros.errors import InputError
 
 __all__ = [

@@ -249,7 +249,7 @@ def message_kinds(topics) -> Kinds:
     a step of one variant carries (1,) arrays -- float64 for a double, bool for a boolean,
     int64 for an integer. A node needs no physics kernel but its own to know them (the
     probe loads every kernel up to its inputs, ~0.3 s of CPU per node at start-up);
-    tests/test_nodes_standalone.py holds them to the probe's on every topic of the chain."""
+    tests/test_node_kinds.py holds them to the probe's on every topic of the chain."""
     makers: dict[str, dict[str, Callable[[Any], Any]]] = {}
     for topic in topics:
         if topic not in _CHAIN:
@@ -401,7 +401,8 @@ class LosslessPublisher:
         """Wait until the writer has matched every reader of the topic the graph knows of,
         those of the nodes ``names`` among them. For a publisher that waits for no
         subscriber (/clock): its readers then get every message from the first step."""
-        deadline = time.monotonic() + (self.startup_timeout_s if timeout_s is None else timeout_s)
+        timeout_s = self.startup_timeout_s if timeout_s is None else timeout_s
+        deadline = time.monotonic() + timeout_s
         while True:
             infos = self.node.get_subscriptions_info_by_topic(self.topic)
             present = {info.node_name for info in infos}
@@ -410,7 +411,7 @@ class LosslessPublisher:
             if time.monotonic() > deadline:
                 missing = ", ".join(sorted(set(names) - present)) or "none by name"
                 raise GraphError(f"{self.topic}: the writer has matched {self.pub.get_subscription_count()} of "
-                                 f"{len(infos)} readers after {self.startup_timeout_s:g} s (missing: {missing})")
+                                 f"{len(infos)} readers after {timeout_s:g} s (missing: {missing})")
             time.sleep(0.002)
 
     def publish(self, msg) -> None:
@@ -480,9 +481,10 @@ class StepWindow:
     """The player's side of the step protocol, shared by the player and the replayer:
     step k is sent only once /fuel has acknowledged step k - window; as fast as the
     acknowledgements come (``pace_hz`` None) or paced on the wall clock at ``pace_hz``
-    steps per second. A subclass sets ``n_steps``, ``window``, ``pace_hz`` and
-    ``fuel_sub`` (``fuel_codec`` when /fuel arrives as CDR bytes), implements ``send(k)``
-    and ``ready()`` (wait for its publishers' subscribers), and calls start_window."""
+    steps per second. A subclass sets ``n_steps``, ``window``, ``pace_hz``, ``fuel_sub``
+    (``fuel_codec`` when /fuel arrives as CDR bytes) and its LosslessPublishers
+    ``clock_pub`` and ``cycle_pub``, implements ``send(k)`` and ``ready()`` (wait for its
+    publishers' subscribers), and calls start_window."""
 
     deferred = False  # set by spin_lean: on_fuel only notes the ack, after_wake sends
     fuel_codec = None
@@ -507,10 +509,18 @@ class StepWindow:
     def ready(self) -> None:  # pragma: no cover
         raise NotImplementedError
 
+    def ready_to_start(self) -> None:
+        """ready(), then /clock: it waits for no reader, but the recorder must have every
+        step's, so once the graph's /cycle readers are there its /clock writer must have
+        matched every /clock reader the graph knows of."""
+        self.ready()
+        if "recorder" in self.cycle_pub.need_names:
+            self.clock_pub.wait_for_known_readers({"recorder"})
+
     def start(self) -> None:
         """Fast mode: once the subscribers are there, fill the window."""
         self.timer.cancel()
-        self.ready()
+        self.ready_to_start()
         self.started = True
         _report_started(self.node)
         self.pump()
@@ -526,7 +536,7 @@ class StepWindow:
         import time
 
         if self.t0 is None:
-            self.ready()
+            self.ready_to_start()
             self.t0 = time.monotonic()
             _report_started(self.node)
         due = min(self.n_steps, int((time.monotonic() - self.t0) * self.pace_hz) + 1, self.acked + self.window)
@@ -796,9 +806,10 @@ def spin_lean(nodes, context=None, max_wait_s: float = 0.5, after_wake=()) -> No
                                        for cur, old in zip(_entity_lists(n), olds)):
                 snapshot = [tuple(list(x) for x in _entity_lists(n)) for n in nodes]
                 clock_subs = _sim_clock_subscriptions(nodes)
+                node_subs = [[x for x in n._subscriptions if x not in clock_subs] for n in nodes]
                 subs, timers, guards, services = [], [], [], []
-                for n in nodes:
-                    subs += [x for x in n._subscriptions if x not in clock_subs]
+                for n, ns in zip(nodes, node_subs):
+                    subs += ns
                     timers += n._timers
                     guards += n._guards
                     services += n._services
@@ -811,9 +822,9 @@ def spin_lean(nodes, context=None, max_wait_s: float = 0.5, after_wake=()) -> No
                 service_handles = [x.handle for x in services]
                 # dispatch order of the executor: per node its timers, subscriptions, guards, services
                 order = []
-                for n in nodes:
+                for n, ns in zip(nodes, node_subs):
                     order += [("timer", t, t.handle, t.handle.pointer) for t in n._timers]
-                    order += [("sub", x, x.handle, x.handle.pointer) for x in n._subscriptions if x not in clock_subs]
+                    order += [("sub", x, x.handle, x.handle.pointer) for x in ns]
                     order += [("guard", g, g.handle, g.handle.pointer) for g in n._guards]
                     order += [("service", v, v.handle, v.handle.pointer) for v in n._services]
             wait_set.clear_entities()

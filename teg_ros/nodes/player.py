@@ -74,10 +74,6 @@ class Player(StepWindow):
 
     def ready(self) -> None:
         self.cycle_pub.wait_for_subscribers()
-        # /clock waits for no reader, but the recorder must have every step's: once the
-        # graph's /cycle readers are there, its /clock writer must have matched them all
-        if "recorder" in self.cycle_pub.need_names:
-            self.clock_pub.wait_for_known_readers({"recorder"})
 
     def send(self, k: int) -> None:
         if self.clock_codec is not None and self.cycle_enc is not None:

@@ -58,8 +58,6 @@ class Replayer(StepWindow):
         self.cycle_pub.wait_for_subscribers()
         for pub in self.pubs:
             pub.wait_for_subscribers()
-        if "recorder" in self.cycle_pub.need_names:  # as the player (its /clock waits for no reader)
-            self.clock_pub.wait_for_known_readers({"recorder"})
 
     def send(self, k: int) -> None:
         self.clock_pub.publish(self.raw["/clock"][k])
