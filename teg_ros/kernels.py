@@ -921,6 +921,19 @@ def _run_variants(time_s, speed, accel, grade, prescribed, pre, dt,
             out[42, k, o] = fuel_teg[v]
 
 
+@njit(cache=True, error_model="numpy")
+def _engine_row(f, b, vs, vp, gears, speed, accel, cos_g, sin_g, om, tq, g, cut, fuel, tqw, exc, tq_gb, slip):
+    """Variant b's engine results into _run_blocks' rows 13-19, its added-mass torque
+    (engine_mass, with f[7, b] the added mass) included."""
+    f[13, b] = om
+    f[14, b] = tq
+    f[15, b] = engine_mass(vs, vp, gears, speed, accel, cos_g, sin_g, tqw, g, slip, tq_gb, f[7, b])
+    f[16, b] = g
+    f[17, b] = 1.0 if cut else 0.0
+    f[18, b] = fuel
+    f[19, b] = 1.0 if exc else 0.0
+
+
 @njit(cache=True, error_model="numpy", nogil=True)
 def _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt,
                 vs, vpt, gears, fl_w, fl_t,
@@ -1011,25 +1024,15 @@ def _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt,
                 om, tq, g, cut, fuel, tqw, omw, exc, tq_gb, slip = engine_base(vs, vp0, gears, fl_w, fl_t, sp, ak,
                                                                                 cos_g, sin_g, prescribed[k])
                 for b in range(nb):
-                    f[13, b] = om
-                    f[14, b] = tq
-                    f[15, b] = engine_mass(vs, vp0, gears, sp, ak, cos_g, sin_g, tqw, g, slip, tq_gb, f[7, b])
-                    f[16, b] = g
-                    f[17, b] = 1.0 if cut else 0.0
-                    f[18, b] = fuel
-                    f[19, b] = 1.0 if exc else 0.0
+                    _engine_row(f, b, vs, vp0, gears, sp, ak, cos_g, sin_g, om, tq, g, cut, fuel, tqw, exc, tq_gb,
+                                slip)
             else:
                 for b in range(nb):
                     vp = vpt[start + b]
                     om, tq, g, cut, fuel, tqw, omw, exc, tq_gb, slip = engine_base(vs, vp, gears, fl_w, fl_t, sp,
                                                                                     ak, cos_g, sin_g, prescribed[k])
-                    f[13, b] = om
-                    f[14, b] = tq
-                    f[15, b] = engine_mass(vs, vp, gears, sp, ak, cos_g, sin_g, tqw, g, slip, tq_gb, f[7, b])
-                    f[16, b] = g
-                    f[17, b] = 1.0 if cut else 0.0
-                    f[18, b] = fuel
-                    f[19, b] = 1.0 if exc else 0.0
+                    _engine_row(f, b, vs, vp, gears, sp, ak, cos_g, sin_g, om, tq, g, cut, fuel, tqw, exc, tq_gb,
+                                slip)
             # coolant, exhaust: once for the block when every variant's inputs are the
             # same (shared_ce), else per variant
             nc = 1 if shared_ce else nb
