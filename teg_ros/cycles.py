@@ -13,6 +13,7 @@ import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -520,3 +521,47 @@ def _check_rate(rate_hz: float) -> float:
         raise InputError("rate_hz", f"{rate:g} Hz is above the {MAX_RATE_HZ:g} Hz limit",
                          "a 1 Hz trace gains nothing from finer steps: use e.g. 10 Hz")
     return rate
+
+
+# -- the steps of a run (ROS-free and numba-free: the player needs no model) ----------
+
+DEFAULT_RATE_HZ = 10.0
+
+
+@dataclass(frozen=True)
+class RunSteps:
+    """The steps of a run: the cycle's steps, preceded by a preconditioning pass for a hot start."""
+
+    cycle: DriveCycle
+    steps: CycleSteps
+    preconditioning: np.ndarray  # bool per step
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.preconditioning.size)
+
+    def sample(self, k: int) -> dict[str, Any]:
+        s = self.steps
+        j = k % s.n_steps
+        return {
+            "time_s": float(s.time_s[j]), "dt_s": float(s.dt_s), "speed_m_s": float(s.speed_m_s[j]),
+            "accel_m_s2": float(s.accel_m_s2[j]), "grade_rad": float(s.grade_rad[j]), "gear": int(s.gear[j]),
+            "phase": s.phase_names[int(s.phase_index[j])], "preconditioning": bool(self.preconditioning[k]),
+            "last": k == self.n_steps - 1,
+        }
+
+
+START_STATES = ("cycle", "hot", "cold")
+
+
+def run_steps(cycle: DriveCycle, rate_hz: float, start: str = "cycle") -> RunSteps:
+    """The steps of a run. start: "cycle" (the cycle's declared initial state), "hot"
+    (preconditioned by one run of the same cycle) or "cold" (all at ambient)."""
+    if start not in START_STATES:
+        raise InputError(f"--start {start}", "is not a start state", "use cycle, hot or cold")
+    steps = cycle.steps(rate_hz)
+    state = cycle.initial_state if start == "cycle" else start
+    passes = 2 if state == "hot" else 1
+    pre = np.zeros(passes * steps.n_steps, dtype=bool)
+    pre[: (passes - 1) * steps.n_steps] = True
+    return RunSteps(cycle, steps, pre)

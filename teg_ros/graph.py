@@ -14,7 +14,8 @@ is alive but idle without having created its ROS node 2 s after the last of the 
 appeared (_Appearance), an expected node that is not in the ROS graph after
 --startup-timeout (or leaves it), or no step done for --stall-timeout seconds, is a
 failure named on stderr; the others are stopped (the
-recorder closes the bag, so what was recorded stays readable) and the exit code is 1.
+recorder closes the bag, so what was recorded stays readable; first it gets the player's
+/run_info, _await_run_info) and the exit code is 1.
 At the end (the recorder has every step and exits) the other nodes are stopped with
 SIGINT (then SIGTERM, SIGKILL after timeouts) and the summary is computed from the bag
 (teg_ros.analyze), the same object ``teg-ros simulate`` prints.
@@ -80,6 +81,7 @@ class GraphConfig:
     appear_grace_s: float = 2.0  # see _Appearance
     stall_timeout_s: float = 30.0
     stop_timeout_s: float = 5.0
+    run_info_grace_s: float = 5.0  # see _await_run_info
     progress: bool = True
     keep_logs: bool = False
 
@@ -209,7 +211,7 @@ def prepare(cfg: GraphConfig) -> Prepared:
                                    "realtime": bool(cfg.realtime)})
     from teg_ros.nodes.common import RunContext, warm_up
 
-    warm_up(RunContext(cycle, cfg.cycle, scenario, cfg.rate_hz, effects, cfg.effects, pset, model, run))
+    warm_up(RunContext(cycle, cfg.cycle, scenario, cfg.rate_hz, effects, cfg.effects, pset, run, model))
     return Prepared(cfg, cycle.name, scenario, run.n_steps, bag, params)
 
 
@@ -366,6 +368,25 @@ class _Appearance:
             if idle >= self.grace_s:
                 out.append((name, idle, quiet))
         return out
+
+
+def _await_run_info(procs: Mapping[str, subprocess.Popen], ready_dir: Path, grace_s: float) -> None:
+    """On a stop, wait (at most grace_s) until the recorder has the player's /run_info: the
+    player publishes it once, latched, so stopped first it would take the only copy with it
+    and the bag could not be recomputed (a stop soon after start-up, e.g. a node that never
+    appears: the player may still be reading its cycle, or its writer not yet matched)."""
+    from teg_ros.nodes.common import RUN_INFO_SUFFIX
+
+    player, recorder = procs.get("player"), procs.get("recorder")
+    if player is None or recorder is None:
+        return
+    deadline = time.monotonic() + grace_s
+    try:
+        while not (ready_dir / f"recorder{RUN_INFO_SUFFIX}").exists() and time.monotonic() < deadline \
+                and player.poll() is None and recorder.poll() is None:
+            time.sleep(0.02)
+    except KeyboardInterrupt:  # a second Ctrl-C: stop now
+        pass
 
 
 def _stop(procs: dict[str, subprocess.Popen], names: Sequence[str], timeout_s: float) -> None:
@@ -555,6 +576,7 @@ def run_graph(cfg: GraphConfig, prepared: Prepared | None = None) -> GraphResult
             signal.signal(signal.SIGTERM, old_term)
         others = [n for n in procs if n != "recorder"]
         # stop the simulation first, then the recorder (which closes the bag)
+        _await_run_info(procs, ready_dir, cfg.run_info_grace_s)
         _stop(procs, others, cfg.stop_timeout_s)
         _stop(procs, ["recorder"], cfg.stop_timeout_s)
         if monitor is not None:

@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 from teg_ros import msgs
-from teg_ros.nodes.common import declare, msg_class, run_node, take_one
+from teg_ros.nodes.common import declare, msg_class, report_run_info_recorded, run_node, take_one
 
 DATA_TOPICS = tuple(s.topic for s in msgs.TOPICS if s.topic not in ("/clock", "/run_info"))
 _STAMP = struct.Struct("<iI")
@@ -190,6 +190,7 @@ class Recorder:
                 counts[topic] += 1
                 info = msgs.typestore().deserialize_cdr(raw, "teg_msgs/msg/RunInfo")
                 self.n_steps = int(info.steps)
+                report_run_info_recorded(self.node)
                 self.check()
         else:
             def receive(raw: bytes) -> None:

@@ -28,16 +28,14 @@ from teg_ros import coolant as coolant_model
 from teg_ros import exhaust as exhaust_model
 from teg_ros import teg as teg_model
 from teg_ros import vehicle as vehicle_model
-from teg_ros.cycles import CycleSteps, DriveCycle, load_cycle
+from teg_ros.cycles import (DEFAULT_RATE_HZ, START_STATES, CycleSteps, DriveCycle, RunSteps,  # noqa: F401 - the API
+                            load_cycle, run_steps)
 from teg_ros import kernels as KN
 from teg_ros.integration import (EFFECTS, ElectricalStep, IntegrationParams, effects_text, electrical_step,
                                   fuel_saving_pct, parse_effects)
 from teg_ros.errors import InputError
 from teg_ros.options import OptionParams
 from teg_ros.params import ParameterSet, scenario_parameters
-
-DEFAULT_RATE_HZ = 10.0
-
 
 @dataclass(frozen=True)
 class Model:
@@ -78,45 +76,6 @@ def initial_state(model: Model, n_variants: int) -> State:
         np.full(n_variants, t),
         teg_model.initial_state(model.teg, t, n_variants),
     )
-
-
-@dataclass(frozen=True)
-class RunSteps:
-    """The steps of a run: the cycle's steps, preceded by a preconditioning pass for a hot start."""
-
-    cycle: DriveCycle
-    steps: CycleSteps
-    preconditioning: np.ndarray  # bool per step
-
-    @property
-    def n_steps(self) -> int:
-        return int(self.preconditioning.size)
-
-    def sample(self, k: int) -> dict[str, Any]:
-        s = self.steps
-        j = k % s.n_steps
-        return {
-            "time_s": float(s.time_s[j]), "dt_s": float(s.dt_s), "speed_m_s": float(s.speed_m_s[j]),
-            "accel_m_s2": float(s.accel_m_s2[j]), "grade_rad": float(s.grade_rad[j]), "gear": int(s.gear[j]),
-            "phase": s.phase_names[int(s.phase_index[j])], "preconditioning": bool(self.preconditioning[k]),
-            "last": k == self.n_steps - 1,
-        }
-
-
-START_STATES = ("cycle", "hot", "cold")
-
-
-def run_steps(cycle: DriveCycle, rate_hz: float, start: str = "cycle") -> RunSteps:
-    """The steps of a run. start: "cycle" (the cycle's declared initial state), "hot"
-    (preconditioned by one run of the same cycle) or "cold" (all at ambient)."""
-    if start not in START_STATES:
-        raise InputError(f"--start {start}", "is not a start state", "use cycle, hot or cold")
-    steps = cycle.steps(rate_hz)
-    state = cycle.initial_state if start == "cycle" else start
-    passes = 2 if state == "hot" else 1
-    pre = np.zeros(passes * steps.n_steps, dtype=bool)
-    pre[: (passes - 1) * steps.n_steps] = True
-    return RunSteps(cycle, steps, pre)
 
 
 # -- the seven node steps, as the nodes call them -------------------------------------

@@ -25,6 +25,7 @@ import pytest
 from teg_ros import simulate
 from teg_ros.analyze import analyze_bag
 from teg_ros.bag_series import read_bag
+from teg_ros.cycles import load_cycle
 from teg_ros.params import ParameterSet, scenario_parameters
 from teg_ros.ros_env import isolated_env
 
@@ -299,6 +300,31 @@ def test_started_node_that_never_appears_is_named_within_2_s(ros_domain_id, tmp_
     report = analyze_bag(bag)  # readable; nothing went past the missing TEG
     assert report.error is not None and "incomplete" in report.error
     assert "bag: " in res.stderr
+
+
+# The real player, slowed between creating its node and publishing /run_info the way a
+# loaded CI machine slowed it (there it was still importing when the stop came).
+SLOW_PLAYER = ("import sys, time; import teg_ros.nodes.player as p; run_context = p.run_context; "
+               "p.run_context = lambda node: (time.sleep(3.5), run_context(node))[1]; sys.exit(p.main())")
+
+
+def test_a_stop_during_start_up_waits_for_the_players_run_info(ros_domain_id, tmp_path, short_cycle):
+    """The launcher stops the graph ~2 s after the nodes appeared (a node that never does);
+    the player has not published /run_info yet. It is the only copy, so the player is stopped
+    only once the recorder has it: the bag says what run it was."""
+    launch = tmp_path / "launch.yaml"
+    launch.write_text(json.dumps({"cycle": str(short_cycle), "startup_timeout_s": 120, "nodes": {
+        "teg": {"command": [sys.executable, "-c", "import time; time.sleep(300)"]},
+        "player": {"command": [sys.executable, "-c", SLOW_PLAYER]}}}))
+    bag = tmp_path / "bag"
+    res = run_teg_ros(["graph", "--launch", str(launch), "--bag", str(bag), "--no-progress"],
+                      isolated_env(ros_domain_id), 100)
+    assert res.returncode == 1, res.stderr
+    assert "node 'teg' (pid" in res.stderr and "has not appeared" in res.stderr, res.stderr
+    report = analyze_bag(bag)
+    assert report.run_info is not None, f"{report.error}\n{res.stderr}"
+    assert report.n_steps == simulate.run_steps(load_cycle(str(short_cycle)), 10.0).n_steps
+    assert "incomplete" in report.error and report.complete_steps == 0, report.error
 
 
 @pytest.mark.parametrize("args, names", [

@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any, Callable, Mapping
 import numpy as np
 
 from teg_ros import msgs
-from teg_ros.cycles import DriveCycle, load_cycle
+from teg_ros.cycles import DEFAULT_RATE_HZ, DriveCycle, RunSteps, load_cycle, run_steps
 from teg_ros.errors import TegRosError
 from teg_ros.integration import parse_effects
 from teg_ros.params import ParameterSet, scenario_parameters
@@ -57,6 +57,9 @@ INPUTS_SUFFIX = ".inputs"
 #: time.monotonic() (one clock for every process of the machine), the launcher's start of
 #: the run (its own /fuel monitor may match a little later).
 STARTED_SUFFIX = ".started"
+#: Suffix of the file the recorder writes there once it has recorded /run_info: on a stop
+#: the launcher lets the player live until then (the player holds the only copy).
+RUN_INFO_SUFFIX = ".run_info"
 
 TOPIC_TYPES = {spec.topic: spec.msg_type for spec in msgs.TOPICS}
 CONTRACT_SUBSCRIBERS = {spec.topic: len(spec.subscribers) for spec in msgs.TOPICS}
@@ -137,8 +140,18 @@ class RunContext:
     effects: frozenset[str]
     effects_arg: str
     pset: ParameterSet
-    model: simulate.Model
-    run: simulate.RunSteps
+    run: RunSteps
+    #: built on first use: the player needs none, and importing simulate (numba) costs it
+    #: ~0.5 s of start-up before it can publish /run_info
+    built_model: simulate.Model | None = None
+
+    @property
+    def model(self) -> simulate.Model:
+        if self.built_model is None:
+            from teg_ros import simulate
+
+            self.built_model = simulate.Model.from_parameters(self.pset)
+        return self.built_model
 
     @property
     def dt_s(self) -> float:
@@ -154,11 +167,11 @@ def declare(node, name: str, default: Any):
 
 
 def run_context(node) -> RunContext:
-    """Declare the run and physics parameters on ``node`` and build the model from them."""
-    from teg_ros import simulate
+    """Declare the run and physics parameters on ``node``; the model is built from them on
+    first use (RunContext.model)."""
     cycle_arg = str(declare(node, "cycle", "NEDC"))
     scenario = str(declare(node, "scenario", "S1"))
-    rate_hz = float(declare(node, "rate_hz", simulate.DEFAULT_RATE_HZ))
+    rate_hz = float(declare(node, "rate_hz", DEFAULT_RATE_HZ))
     effects_arg = str(declare(node, "effects", "all"))
     start = str(declare(node, "start", "cycle"))
     cycle = load_cycle(cycle_arg)
@@ -174,10 +187,9 @@ def run_context(node) -> RunContext:
         if got != default:
             changed[name] = got
     pset = base.with_values(changed) if changed else base
-    model = simulate.Model.from_parameters(pset)
-    run = simulate.run_steps(cycle, rate_hz, start)
+    run = run_steps(cycle, rate_hz, start)
     return RunContext(cycle, cycle_arg, str(pset.get("scenario.name", scenario)), rate_hz,
-                      parse_effects(effects_arg), effects_arg, pset, model, run)
+                      parse_effects(effects_arg), effects_arg, pset, run)
 
 
 # -- the exact numpy kinds of the in-process solver ----------------------------------------
@@ -938,6 +950,11 @@ def _write_ready_file(node, suffix: str, text: str, if_not: str) -> None:
         os.replace(tmp, os.path.join(ready_dir, name))
     except OSError as exc:
         node.get_logger().warning(f"cannot write {name} in {ready_dir} ({exc}): {if_not}")
+
+
+def report_run_info_recorded(node) -> None:
+    """Tell the launcher that /run_info is in the bag (RUN_INFO_SUFFIX)."""
+    _write_ready_file(node, RUN_INFO_SUFFIX, "", "on a stop the launcher gives the player its full grace")
 
 
 def _report_ready(node) -> None:

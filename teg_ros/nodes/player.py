@@ -33,10 +33,12 @@ class Player(StepWindow):
         opts = graph_options(node)
         run = self.ctx.run
         self.n_steps = run.n_steps
+        # first: on an early stop the launcher waits for the recorder to have it (graph._await_run_info)
+        self.info_pub = node.create_publisher(msg_class("/run_info"), "/run_info", qos_latched())
+        self.publish_run_info()
         self.samples = [run.sample(k) for k in range(self.n_steps)]
         self.cycle_cls = msg_class("/cycle")
         self.clock_cls = msg_class("/clock")
-        self.info_pub = node.create_publisher(msg_class("/run_info"), "/run_info", qos_latched())
         self.clock_pub = LosslessPublisher(node, "/clock", **{**opts, "min_subscribers": 0})
         self.cycle_pub = LosslessPublisher(node, "/cycle", **opts)
         watch_readiness(node, [self.cycle_pub])
@@ -46,7 +48,6 @@ class Player(StepWindow):
         self.fuel_codec = topic_codec("/fuel")
         self.fuel_sub = node.create_subscription(msg_class("/fuel"), "/fuel", self.on_fuel, qos_lossless(),
                                                  raw=self.fuel_codec is not None)
-        self.publish_run_info()
         self.pace_hz = self.ctx.rate_hz if self.realtime else None
         self.start_window(node)
 
