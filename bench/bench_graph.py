@@ -11,7 +11,8 @@ Measured in one run, each in its own ROS domain (LOCALHOST discovery):
 3. the teg_ros graph (8 processes, lossless, recorded to a bag) on the cycle at the rate:
    steps/s over the run and after start-up, with each process's CPU seconds (nodes,
    recorder, launcher), so the time can be split into physics and graph overhead; and the
-   ratios graph / relay chain of this run.
+   ratios graph / relay chain of this run. Once with the nodes forked from the launcher
+   (the default start method), once spawned (each its own `python -m`), --start-methods.
 """
 
 from __future__ import annotations
@@ -152,12 +153,13 @@ def physics(cycle: str, rate: float) -> dict:
     return {"steps": run.n_steps, "seconds": dt, "steps_per_s": run.n_steps / dt, "ms_per_step": dt / run.n_steps * 1e3}
 
 
-def graph(cycle: str, rate: float) -> dict:
+def graph(cycle: str, rate: float, start_method: str) -> dict:
     from teg_ros import graph as g
 
     with tempfile.TemporaryDirectory() as tmp, DomainLease() as domain:
         os.environ["ROS_DOMAIN_ID"] = str(domain)
-        cfg = g.GraphConfig(cycle=cycle, rate_hz=rate, bag=str(Path(tmp) / "bag"), progress=sys.stderr.isatty())
+        cfg = g.GraphConfig(cycle=cycle, rate_hz=rate, bag=str(Path(tmp) / "bag"), progress=sys.stderr.isatty(),
+                            start_method=start_method)
         try:
             res = g.run_graph(cfg)
         finally:
@@ -182,6 +184,8 @@ def main() -> int:
     ap.add_argument("--relay-steps", type=int, default=5000)
     ap.add_argument("--skip-graph", action="store_true")
     ap.add_argument("--skip-relay", action="store_true", help="the graph alone (no ratios)")
+    ap.add_argument("--start-methods", default="fork,spawn",
+                    help="the graph's node start methods to measure, in this order (default fork,spawn)")
     args = ap.parse_args()
     if args.role:
         return relay_role(args)
@@ -194,10 +198,13 @@ def main() -> int:
     for name, window in relays:
         out[name] = relay_chain(args.relay_steps, window)
         print(f"bare 7-process rclpy relay chain, window {window}: {out[name]['steps_per_s']:.0f} steps/s", flush=True)
-    if not args.skip_graph:
-        out["graph"] = graph(args.cycle, args.rate)
-        gr = out["graph"]
-        print(f"teg_ros graph ({args.cycle}, {gr['steps']} steps): {gr['steps_per_s']:.0f} steps/s overall, "
+    methods = [] if args.skip_graph else [m.strip() for m in args.start_methods.split(",") if m.strip()]
+    for method in methods:
+        key = "graph" if method == methods[0] else f"graph_{method}"
+        out[key] = gr = graph(args.cycle, args.rate, method)
+        gr["start_method"] = method
+        print(f"teg_ros graph ({args.cycle}, {gr['steps']} steps, nodes started by {method}): "
+              f"{gr['steps_per_s']:.0f} steps/s overall, "
               f"{gr['steps_per_s_after_startup']:.0f} after a {gr['startup_s']:.1f} s start-up", flush=True)
         print("  CPU ms per step by process after start-up: "
               + ", ".join(f"{k} {v}" for k, v in gr["cpu_ms_per_step"].items())

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from teg_ros import simulate
+from teg_ros import forkstart, simulate
 from teg_ros.cycles import load_cycle
 from teg_ros.errors import InputError, TegRosError
 from teg_ros.integration import effects_text, parse_effects
@@ -82,6 +82,10 @@ class GraphConfig:
     stall_timeout_s: float = 30.0
     stop_timeout_s: float = 5.0
     run_info_grace_s: float = 5.0  # see _await_run_info
+    # "fork": the nodes without a command of their own are forked from the launcher, which
+    # has imported their modules (teg_ros.forkstart; seconds less start-up); "spawn": each
+    # is a new `python -m teg_ros.nodes.<node>`
+    start_method: str = "fork"
     progress: bool = True
     keep_logs: bool = False
 
@@ -119,7 +123,7 @@ def load_launch_file(path: str | Path, base: GraphConfig | None = None) -> Graph
         raise InputError(f"--launch {path}", "must be a mapping", "see config/launch/default.yaml")
     cfg = dataclasses.replace(base) if base else GraphConfig()
     known = {"cycle", "scenario", "rate_hz", "effects", "start", "set", "bag", "realtime", "window", "nodes",
-             "startup_timeout_s", "stall_timeout_s", "appear_grace_s"}
+             "startup_timeout_s", "stall_timeout_s", "appear_grace_s", "start_method"}
     bad = sorted(set(data) - known)
     if bad:
         raise InputError(f"--launch {path}", f"has unknown key(s) {', '.join(bad)}", f"known: {', '.join(sorted(known))}")
@@ -129,6 +133,8 @@ def load_launch_file(path: str | Path, base: GraphConfig | None = None) -> Graph
     for key in ("rate_hz", "startup_timeout_s", "stall_timeout_s", "appear_grace_s"):
         if key in data:
             setattr(cfg, key, float(data[key]))
+    if "start_method" in data:
+        cfg.start_method = check_start_method(str(data["start_method"]), f"--launch {path}: start_method")
     if "realtime" in data:
         cfg.realtime = bool(data["realtime"])
     if "window" in data:
@@ -156,6 +162,15 @@ def load_launch_file(path: str | Path, base: GraphConfig | None = None) -> Graph
         specs["recorder"].start = True
         cfg.nodes = specs
     return cfg
+
+
+START_METHODS = ("fork", "spawn")
+
+
+def check_start_method(value: str, where: str) -> str:
+    if value not in START_METHODS:
+        raise InputError(where, f"is {value!r}", f"use {' or '.join(START_METHODS)}")
+    return value
 
 
 def select_nodes(cfg: GraphConfig, names: str) -> None:
@@ -370,6 +385,21 @@ class _Appearance:
         return out
 
 
+def _fork_plan(cfg: GraphConfig, order: Sequence[str]) -> set[str]:
+    """The nodes to fork (start_method fork: those the launcher starts with the default
+    command), their modules preloaded; none where forking is not safe here (the reason on
+    stderr, and every node is spawned)."""
+    names = {n for n in order if cfg.nodes[n].start and not cfg.nodes[n].command}
+    if cfg.start_method != "fork" or not names:
+        return set()
+    why = forkstart.fork_unsafe_reason()
+    if why:
+        print(f"teg-ros graph: spawning the nodes, not forking them: {why}", file=sys.stderr)
+        return set()
+    forkstart.preload(sorted(NODE_MODULES[n] for n in names))
+    return names
+
+
 def _await_run_info(procs: Mapping[str, subprocess.Popen], ready_dir: Path, grace_s: float) -> None:
     """On a stop, wait (at most grace_s) until the recorder has the player's /run_info: the
     player publishes it once, latched, so stopped first it would take the only copy with it
@@ -485,14 +515,18 @@ def run_graph(cfg: GraphConfig, prepared: Prepared | None = None) -> GraphResult
     old_term = signal.signal(signal.SIGTERM, on_term) if _main_thread() else None
     try:
         order = ["recorder"] + [n for n in SIM_NODES if n != "player"] + ["player"]
+        forked = _fork_plan(cfg, order)
         for name in order:
             spec = cfg.nodes[name]
             if not spec.start:
                 continue
             logs[name] = open(log_dir / f"{name}.log", "w")
-            procs[name] = subprocess.Popen(node_command(spec, params_file, prep.bag), env=env,
-                                           stdin=subprocess.DEVNULL, stdout=logs[name], stderr=subprocess.STDOUT,
-                                           start_new_session=True)
+            command = node_command(spec, params_file, prep.bag)
+            if name in forked:
+                procs[name] = forkstart.fork_node(NODE_MODULES[name], command[3:], env, logs[name].fileno())
+            else:
+                procs[name] = subprocess.Popen(command, env=env, stdin=subprocess.DEVNULL, stdout=logs[name],
+                                               stderr=subprocess.STDOUT, start_new_session=True)
         monitor = _Monitor(env)
         appearance = _Appearance(procs, ready_dir, cfg.appear_grace_s)
         expected = set(ALL_NODES)

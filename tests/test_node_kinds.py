@@ -24,8 +24,8 @@ def test_message_kinds_are_the_probed_kinds(scenario):
     pset = scenario_parameters(scenario)
     model = simulate.Model.from_parameters(pset)
     cycle = load_cycle("NEDC")
-    ctx = common.RunContext(cycle, "NEDC", scenario, 10.0, parse_effects("all"), "all", pset, model,
-                            simulate.run_steps(cycle, 10.0, "cycle"))
+    ctx = common.RunContext(cycle, "NEDC", scenario, 10.0, parse_effects("all"), "all", pset,
+                            simulate.run_steps(cycle, 10.0, "cycle"), model)
     probed = common.probe_kinds(ctx, CHAIN).makers
     declared = common.message_kinds(CHAIN).makers
     assert set(declared) == set(probed) == set(CHAIN)
