@@ -233,7 +233,7 @@ def prepare(cfg: GraphConfig) -> Prepared:
 def node_command(spec: NodeSpec, params_file: Path, bag: Path) -> list[str]:
     cmd = list(spec.command) if spec.command else [sys.executable, "-m", NODE_MODULES[spec.name]]
     cmd += ["--ros-args", "-r", f"__node:={spec.name}", "--params-file", str(params_file)]
-    if spec.name != "player":
+    if spec.name not in ("player", "recorder"):  # the player is the clock; the recorder reads no time
         cmd += ["-p", "use_sim_time:=true"]
     if spec.name == "recorder":
         cmd += ["-p", f"bag:={bag}"]
@@ -286,8 +286,19 @@ def _started_at(ready_dir: Path) -> float | None:
         return None
 
 
+def _progress_at(ready_dir: Path) -> int | None:
+    """The player's steps done (its PROGRESS_SUFFIX file), None before it wrote one."""
+    from teg_ros.nodes.common import PROGRESS_SUFFIX
+
+    try:
+        return int((ready_dir / ("player" + PROGRESS_SUFFIX)).read_text())
+    except (OSError, ValueError):
+        return None
+
+
 class _Monitor:
-    """The launcher's own ROS node: progress from /fuel, node presence in the graph."""
+    """The launcher's own ROS node: node presence in the graph, and progress from /fuel
+    until the player reports its own (a player started by hand may not: drop_fuel)."""
 
     def __init__(self, env: Mapping[str, str]) -> None:
         import rclpy
@@ -320,8 +331,14 @@ class _Monitor:
         from teg_ros.nodes.common import take_one
 
         time.sleep(timeout_s)
-        while (msg := take_one(self.fuel_sub)) is not None:
+        while self.fuel_sub is not None and (msg := take_one(self.fuel_sub)) is not None:
             self.done = max(self.done, int(msg.step) + 1)
+
+    def drop_fuel(self) -> None:
+        """No /fuel reader any more (the player reports its progress): one delivery less per step."""
+        if self.fuel_sub is not None:
+            self.node.destroy_subscription(self.fuel_sub)
+            self.fuel_sub = None
 
     def node_names(self) -> set[str]:
         return set(self.node.get_node_names())
@@ -538,7 +555,10 @@ def run_graph(cfg: GraphConfig, prepared: Prepared | None = None) -> GraphResult
         while True:
             monitor.spin(0.05)
             now = time.monotonic()
-            done = monitor.done
+            reported = _progress_at(ready_dir)
+            if reported is not None:
+                monitor.drop_fuel()
+            done = max(monitor.done, reported or 0)
             if first_step_s is None:
                 started_at = _started_at(ready_dir)  # the player's first step, if it said so
                 if started_at is not None or done:

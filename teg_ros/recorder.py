@@ -130,7 +130,8 @@ class Recorder:
             self.handlers.append(handler)
         from rclpy.clock import Clock, ClockType
 
-        # wall-clock timer: the recorder runs with use_sim_time, and /clock stops at the end
+        # wall-clock timer: /clock stops at the end (the launcher starts the recorder without
+        # use_sim_time: it records /clock, but its own ROS time is never read)
         self.timer = node.create_timer(0.1, self.check, clock=Clock(clock_type=ClockType.STEADY_TIME))
         # SIGINT/SIGTERM: drain the queues, close, leave -- in the executor (a guard
         # condition), never inside a signal handler that may interrupt a write

@@ -57,6 +57,11 @@ INPUTS_SUFFIX = ".inputs"
 #: time.monotonic() (one clock for every process of the machine), the launcher's start of
 #: the run (its own /fuel monitor may match a little later).
 STARTED_SUFFIX = ".started"
+#: Suffix of the file the player (any StepWindow) keeps there with its steps done (acked
+#: by /fuel), rewritten at most every PROGRESS_PERIOD_S: the launcher's progress, without a
+#: /fuel reader of its own (one delivery less per step).
+PROGRESS_SUFFIX = ".progress"
+PROGRESS_PERIOD_S = 0.1
 #: Suffix of the file the recorder writes there once it has recorded /run_info: on a stop
 #: the launcher lets the player live until then (the player holds the only copy).
 RUN_INFO_SUFFIX = ".run_info"
@@ -508,6 +513,7 @@ class StepWindow:
         self.acked = 0
         self.started = False
         self.done_logged = False
+        self.reported_acked, self.reported_at = 0, 0.0  # the last progress file written
         self.t0: float | None = None
         steady = _steady_clock()
         if self.pace_hz:
@@ -574,6 +580,11 @@ class StepWindow:
     def after_wake(self) -> None:
         if not self.pace_hz and self.started:
             self.pump()
+        if self.acked != self.reported_acked:
+            now = time.monotonic()
+            if now - self.reported_at >= PROGRESS_PERIOD_S or self.acked >= self.n_steps:
+                _write_ready_file(self.node, PROGRESS_SUFFIX, str(self.acked), "the launcher counts /fuel itself")
+                self.reported_acked, self.reported_at = self.acked, now
         if self.acked >= self.n_steps and not self.done_logged:
             self.done_logged = True
             self.node.get_logger().info(f"all {self.n_steps} {self.done_text} done")
