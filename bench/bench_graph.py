@@ -108,6 +108,9 @@ def relay_role(args) -> int:
                 ex.spin()
             except (KeyboardInterrupt, ExternalShutdownException):
                 pass
+            except Exception:  # noqa: BLE001 - SIGTERM's shutdown may end the wait with an RCLError
+                if rclpy.ok():
+                    raise
     finally:
         rclpy.try_shutdown()
     return 0

@@ -38,8 +38,7 @@ def _fork(tmp_path, code: str, env: dict | None = None) -> tuple[forkstart.Forke
 @pytest.fixture
 def fork_safe():
     why = forkstart.fork_unsafe_reason()
-    if why:
-        pytest.skip(f"this pytest process cannot fork: {why}")
+    assert why is None, f"this pytest process cannot fork ({why}): run these tests where it can"
 
 
 def test_a_forked_child_gets_its_argv_env_log_session_and_exit_code(tmp_path, fork_safe):
