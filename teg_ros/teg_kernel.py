@@ -19,7 +19,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 # indices into the scalar parameter vector
 (N_COUPLES, LEG_GEO, R_CT, K_CT_H, K_CT_C, PLATE_GEO, ACROSS, PER_SEG, CHANNELS, STRINGS,
@@ -37,6 +39,136 @@ _GL_X = (-math.sqrt(0.6), 0.0, math.sqrt(0.6))
 _GL_W = (5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0)
 _GL_X0, _GL_X1, _GL_X2 = _GL_X
 _GL_W0H, _GL_W1H, _GL_W2H = (0.5 * w for w in _GL_W)
+
+
+# -- exp, expm1, log in plain arithmetic --------------------------------------------------
+# The heat-exchanger march needs (T/T_ref)^k, tanh and expm1 per segment and variant. libm's
+# scalar calls were ~40 % of a batch run; these are straight-line IEEE arithmetic (no
+# fastmath, no FMA contraction), so LLVM vectorises the block loops over them and the
+# scalar and block paths still give the same floats. Accuracy (tests/test_kernel_math.py,
+# against long double): expm1 <= 1.1 ulp on x <= 0, exp <= 0.9 ulp, log <= 0.75 ulp, where
+# libm is within 0.5-0.75 ulp: the results differ from libm's by rounding only. Inlined
+# by numba (inline="always") so that LLVM sees whole loop bodies to vectorise.
+
+@intrinsic
+def _f64_bits(typingctx, x):
+    """The bits of a float64 as an int64 (a bitcast)."""
+    if x != types.float64:
+        return None
+
+    def codegen(context, builder, sig, args):
+        return builder.bitcast(args[0], ir.IntType(64))
+    return types.int64(types.float64), codegen
+
+
+@intrinsic
+def _bits_f64(typingctx, x):
+    """The float64 with the bits of an int64 (a bitcast)."""
+    if x != types.int64:
+        return None
+
+    def codegen(context, builder, sig, args):
+        return builder.bitcast(args[0], ir.DoubleType())
+    return types.float64(types.int64), codegen
+
+
+_LN2_HI = 6.93147180369123816490e-01  # ln 2 = _LN2_HI + _LN2_LO, _LN2_HI with 32 bits (fdlibm)
+_LN2_LO = 1.90821492927058770002e-10
+_INV_LN2 = 1.44269504088896338700e+00
+_SHIFTER = 6755399441055744.0  # 1.5 * 2^52: x + _SHIFTER holds round(x) in its low mantissa bits
+_SHIFTER_BITS = 0x4338000000000000  # the bits of _SHIFTER
+_SQRT2 = 1.4142135623730951
+# expm1 on |r| <= ln2 / 2: Taylor to r^13 (truncation < 2e-17 relative)
+_E2, _E3, _E4, _E5, _E6, _E7, _E8, _E9, _E10, _E11, _E12, _E13 = (1.0 / math.factorial(n) for n in range(2, 14))
+# log(1 + f) = f - hfsq + s (hfsq + R(s^2)), s = f / (2 + f): fdlibm's e_log.c coefficients
+_LG1 = 6.666666666666735130e-01
+_LG2 = 3.999999999940941908e-01
+_LG3 = 2.857142874366239149e-01
+_LG4 = 2.222219843214978396e-01
+_LG5 = 1.818357216161805012e-01
+_LG6 = 1.531383769920937332e-01
+_LG7 = 1.479819860511658591e-01
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _expm1_reduced(r):
+    """expm1(r) for |r| <= ln2 / 2."""
+    p = _E13
+    p = p * r + _E12
+    p = p * r + _E11
+    p = p * r + _E10
+    p = p * r + _E9
+    p = p * r + _E8
+    p = p * r + _E7
+    p = p * r + _E6
+    p = p * r + _E5
+    p = p * r + _E4
+    p = p * r + _E3
+    p = p * r + _E2
+    return r + r * r * p
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _reduce(x):
+    """x = k ln2 + r, |r| <= ln2 / 2 (x within +-709): (k as a float, r, 2^k)."""
+    t = x * _INV_LN2 + _SHIFTER
+    kf = t - _SHIFTER
+    r = (x - kf * _LN2_HI) - kf * _LN2_LO
+    two_k = _bits_f64((_f64_bits(t) - _SHIFTER_BITS + 1023) << 52)
+    return kf, r, two_k
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def expm1_(x):
+    """math.expm1 to ~1 ulp, vectorisable. Exact -1.0 below -40 (as libm's); x above 709
+    is taken as 709 (only x <= 0 is used here); NaN stays NaN."""
+    xc = x if not (x < -40.0) else -40.0
+    xc = xc if not (xc > 709.0) else 709.0
+    kf, r, two_k = _reduce(xc)
+    em = _expm1_reduced(r)
+    return em if kf == 0.0 else two_k * em + (two_k - 1.0)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def exp_(x):
+    """math.exp to ~1 ulp, vectorisable, for x within [-708, 709] (clamped to it)."""
+    xc = x if not (x < -708.0) else -708.0
+    xc = xc if not (xc > 709.0) else 709.0
+    kf, r, two_k = _reduce(xc)
+    return two_k * (1.0 + _expm1_reduced(r))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def log_(x):
+    """math.log to ~0.75 ulp, vectorisable, for positive normal x (NaN for x <= 0, inf,
+    NaN; subnormals not handled)."""
+    bits = _f64_bits(x)
+    e = ((bits >> 52) & 0x7ff) - 1023
+    m = _bits_f64((bits & 0x000fffffffffffff) | 0x3ff0000000000000)  # x = 2^e m, m in [1, 2)
+    big = m > _SQRT2
+    m = m * 0.5 if big else m
+    ef = (_bits_f64(e + _SHIFTER_BITS) - _SHIFTER) + (1.0 if big else 0.0)
+    f = m - 1.0
+    s = f / (2.0 + f)
+    z = s * s
+    w = z * z
+    r = z * (_LG1 + w * (_LG3 + w * (_LG5 + w * _LG7))) + w * (_LG2 + w * (_LG4 + w * _LG6))
+    hfsq = 0.5 * f * f
+    res = ef * _LN2_HI - ((hfsq - (s * (hfsq + r) + ef * _LN2_LO)) - f)
+    return res if (x > 0.0 and x < math.inf) else math.nan
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def pow_(x, y):
+    """x ** y = exp(y log x) for x > 0 (relative error ~2 ulp for |y log x| of order 1)."""
+    return exp_(y * log_(x))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def fin_efficiency(ml):
+    """tanh(ml) / ml, with tanh(ml) = -e / (2 + e), e = expm1(-2 ml) (ml >= 0)."""
+    e = expm1_(-2.0 * ml)
+    return -e / ((2.0 + e) * ml)
 
 
 @njit(cache=True, error_model="numpy")
@@ -163,15 +295,15 @@ def teg_variant(hot, cold, current, m_exh, t_gas_in, m_cool, t_cool_in, dt, htc_
     c_cold = sc[C_COLD] / dt
     t_gas = t_gas_in
     for s in range(n_seg):
-        k_gas = sc[K_REF] * (t_gas / sc[T_REF]) ** sc[K_EXP]
+        k_gas = sc[K_REF] * pow_(t_gas / sc[T_REF], sc[K_EXP])
         h = htc_scale * sc[NUSSELT] * k_gas / sc[D_H]
         ml = math.sqrt(2.0 * h / (sc[FIN_K] * sc[FIN_T])) * sc[FIN_HALF]
-        ha = h * (sc[BASE_AREA] + math.tanh(ml) / ml * sc[FIN_AREA])
-        g = -mc_gas * math.expm1(-ha / max(mc_gas, 1e-12)) if mc_gas > 0.0 else 0.0
+        ha = h * (sc[BASE_AREA] + fin_efficiency(ml) * sc[FIN_AREA])
+        g = -mc_gas * expm1_(-ha / max(mc_gas, 1e-12)) if mc_gas > 0.0 else 0.0
         tn = (c_hot * hot[s] + g * t_gas - q_h[s]) / (c_hot + g)
         hot_new[s] = tn
         t_gas = t_gas - g * (t_gas - tn) / mc_gas if mc_gas > 0.0 else tn
-    g_col = -mc_col * math.expm1(-cold_ua / max(mc_col, 1e-12)) if mc_col > 0.0 else 0.0
+    g_col = -mc_col * expm1_(-cold_ua / max(mc_col, 1e-12)) if mc_col > 0.0 else 0.0
     t_col = t_cool_in
     for s in range(n_seg - 1, -1, -1):
         tn = (c_cold * cold[s] + g_col * t_col + q_c[s]) / (c_cold + g_col)
@@ -392,21 +524,11 @@ def teg_block(nb, hot, cold, current, m_exh, t_gas_in, m_cool, t_cool_in, dt, ht
         vec[BV_MCG, b] = m_exh[b] / ch * cp_gas
     for s in range(n_seg):
         for b in range(nb):
-            vec[BV_X, b] = vec[BV_TGAS, b] / t_ref
-        for b in range(nb):
-            vec[BV_X, b] = vec[BV_X, b] ** k_exp
-        for b in range(nb):
-            k_gas = k_ref * vec[BV_X, b]
+            k_gas = k_ref * pow_(vec[BV_TGAS, b] / t_ref, k_exp)
             h = htc_scale[b] * nus * k_gas / d_h
-            vec[BV_X, b] = h
-            vec[BV_Y, b] = math.sqrt(2.0 * h / fin_kt) * fin_half
-        for b in range(nb):
-            vec[BV_Y, b] = math.tanh(vec[BV_Y, b]) / vec[BV_Y, b]
-        for b in range(nb):
-            ha = vec[BV_X, b] * (base_area + vec[BV_Y, b] * fin_area)
-            vec[BV_X, b] = -ha / max(vec[BV_MCG, b], 1e-12)
-        for b in range(nb):
-            vec[BV_X, b] = math.expm1(vec[BV_X, b])
+            ml = math.sqrt(2.0 * h / fin_kt) * fin_half
+            ha = h * (base_area + fin_efficiency(ml) * fin_area)
+            vec[BV_X, b] = expm1_(-ha / max(vec[BV_MCG, b], 1e-12))
         for b in range(nb):
             mc_gas = vec[BV_MCG, b]
             tg = vec[BV_TGAS, b]
@@ -418,7 +540,7 @@ def teg_block(nb, hot, cold, current, m_exh, t_gas_in, m_cool, t_cool_in, dt, ht
     for b in range(nb):
         mc_col = m_cool[b] / ch * c_cool
         vec[BV_MCC, b] = mc_col
-        vec[BV_GCOL, b] = -mc_col * math.expm1(-cold_ua[b] / max(mc_col, 1e-12)) if mc_col > 0.0 else 0.0
+        vec[BV_GCOL, b] = -mc_col * expm1_(-cold_ua[b] / max(mc_col, 1e-12)) if mc_col > 0.0 else 0.0
         vec[BV_TCOL, b] = t_cool_in[b]
     for s in range(n_seg - 1, -1, -1):
         for b in range(nb):
