@@ -92,20 +92,16 @@ _LG7 = 1.479819860511658591e-01
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _expm1_reduced(r):
-    """expm1(r) for |r| <= ln2 / 2."""
-    p = _E13
-    p = p * r + _E12
-    p = p * r + _E11
-    p = p * r + _E10
-    p = p * r + _E9
-    p = p * r + _E8
-    p = p * r + _E7
-    p = p * r + _E6
-    p = p * r + _E5
-    p = p * r + _E4
-    p = p * r + _E3
-    p = p * r + _E2
-    return r + r * r * p
+    """expm1(r) for |r| <= ln2 / 2: r + r^2 p(r), p by Estrin's scheme (a dependency
+    chain of 4 multiply-adds instead of Horner's 11: the single run's march is latency
+    bound)."""
+    r2 = r * r
+    r4 = r2 * r2
+    b0 = (_E2 + _E3 * r) + (_E4 + _E5 * r) * r2
+    b1 = (_E6 + _E7 * r) + (_E8 + _E9 * r) * r2
+    b2 = (_E10 + _E11 * r) + (_E12 + _E13 * r) * r2
+    p = (b0 + b1 * r4) + b2 * (r4 * r4)
+    return r + r2 * p
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -181,6 +177,48 @@ def _poly(c, row, t):
     return acc
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _rho_num(gp0, gn0, gp1, gn1, gp2, gn2):
+    """The Gauss mean of the couple's resistivity, sum_q w_q (1/sigma_p + 1/sigma_n)(t_q),
+    over one division: (sum_q w_q p_q prod_{j != q} q_j) / prod_q q_q with p = sigma_p +
+    sigma_n, q = sigma_p sigma_n (the divider was the module solve's bottleneck)."""
+    q0 = gp0 * gn0
+    q1 = gp1 * gn1
+    q2 = gp2 * gn2
+    num = _GL_W0H * (gp0 + gn0) * (q1 * q2) + _GL_W1H * (gp1 + gn1) * (q0 * q2) + _GL_W2H * (gp2 + gn2) * (q0 * q1)
+    return num / (q0 * q1 * q2)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _junction(inv_ct_h, inv_ct_c, plate, kp_h, kp_c, h_, c_, i, k_legs, rr, tt, ah, ac):
+    """One fixed-point pass's junction temperatures (th, tc) of a segment: the 2 x 2
+    balance G_h (h_ - th) = ..., solved with every row scaled by the side's
+    D = R_ct k_plate + plate (G = k_plate / D), so one division: with kp the plate
+    conductivity at the side's mean temperature."""
+    d_h = inv_ct_h * kp_h + plate
+    d_c = inv_ct_c * kp_c + plate
+    joule = 0.5 * i * i * rr + 0.5 * i * tt
+    a11 = kp_h + (ah * i + k_legs) * d_h
+    a22 = kp_c + (k_legs - ac * i) * d_c
+    b1 = h_ * kp_h + joule * d_h
+    b2 = c_ * kp_c + joule * d_c
+    inv_det = 1.0 / (a11 * a22 - (k_legs * k_legs) * (d_h * d_c))
+    return (b1 * a22 + k_legs * d_h * b2) * inv_det, (a11 * b2 + k_legs * d_c * b1) * inv_det
+
+
+@njit(cache=True, error_model="numpy", inline="always")  # a call per use costs the scalar path ~20 %
+def _poly_sum(c, row_a, row_b, sign, t):
+    """_poly of the polynomial c[row_a] + sign c[row_b] (sign = +-1: coefficients summed
+    first, one Horner pass for the couple's p and n legs)."""
+    if c.shape[1] == 3:
+        return ((c[row_a, 0] + sign * c[row_b, 0]) * t + (c[row_a, 1] + sign * c[row_b, 1])) * t + (
+            c[row_a, 2] + sign * c[row_b, 2])
+    acc = 0.0
+    for j in range(c.shape[1]):
+        acc = acc * t + (c[row_a, j] + sign * c[row_b, j])
+    return acc
+
+
 @njit(cache=True, error_model="numpy")
 def _props(c, sc, th, tc):
     """Module properties for junction temperatures th, tc: leg conductance, resistance,
@@ -192,20 +230,19 @@ def _props(c, sc, th, tc):
     t0 = mid + half * _GL_X0
     t1 = mid + half * _GL_X1
     t2 = mid + half * _GL_X2
-    k_mean = 0.0 + _GL_W0H * (_poly(c, K_P, t0) + _poly(c, K_N, t0))
-    rho_mean = 0.0 + _GL_W0H * (1.0 / _poly(c, SIG_P, t0) + 1.0 / _poly(c, SIG_N, t0))
-    s_mean = 0.0 + _GL_W0H * (_poly(c, S_P, t0) - _poly(c, S_N, t0))
-    k_mean += _GL_W1H * (_poly(c, K_P, t1) + _poly(c, K_N, t1))
-    rho_mean += _GL_W1H * (1.0 / _poly(c, SIG_P, t1) + 1.0 / _poly(c, SIG_N, t1))
-    s_mean += _GL_W1H * (_poly(c, S_P, t1) - _poly(c, S_N, t1))
-    k_mean += _GL_W2H * (_poly(c, K_P, t2) + _poly(c, K_N, t2))
-    rho_mean += _GL_W2H * (1.0 / _poly(c, SIG_P, t2) + 1.0 / _poly(c, SIG_N, t2))
-    s_mean += _GL_W2H * (_poly(c, S_P, t2) - _poly(c, S_N, t2))
+    # the p and n legs' conductivity and Seebeck polynomials as one (k_p + k_n, S_p - S_n)
+    k_mean = 0.0 + _GL_W0H * _poly_sum(c, K_P, K_N, 1.0, t0)
+    s_mean = 0.0 + _GL_W0H * _poly_sum(c, S_P, S_N, -1.0, t0)
+    k_mean += _GL_W1H * _poly_sum(c, K_P, K_N, 1.0, t1)
+    s_mean += _GL_W1H * _poly_sum(c, S_P, S_N, -1.0, t1)
+    k_mean += _GL_W2H * _poly_sum(c, K_P, K_N, 1.0, t2)
+    s_mean += _GL_W2H * _poly_sum(c, S_P, S_N, -1.0, t2)
     n = sc[N_COUPLES]
     k_legs = n * sc[LEG_GEO] * k_mean
-    r = n * rho_mean / sc[LEG_GEO] + sc[R_CT]
-    a_h = n * (_poly(c, S_P, th) - _poly(c, S_N, th))
-    a_c = n * (_poly(c, S_P, tc) - _poly(c, S_N, tc))
+    r = n / sc[LEG_GEO] * _rho_num(_poly(c, SIG_P, t0), _poly(c, SIG_N, t0), _poly(c, SIG_P, t1),
+                                   _poly(c, SIG_N, t1), _poly(c, SIG_P, t2), _poly(c, SIG_N, t2)) + sc[R_CT]
+    a_h = n * _poly_sum(c, S_P, S_N, -1.0, th)
+    a_c = n * _poly_sum(c, S_P, S_N, -1.0, tc)
     v_oc = n * s_mean * (th - tc)
     theta = a_h * th - a_c * tc - v_oc
     return k_legs, r, a_h, a_c, v_oc, theta
@@ -249,17 +286,9 @@ def teg_variant(hot, cold, current, m_exh, t_gas_in, m_cool, t_cool_in, dt, htc_
     inv_ct_c = 1.0 / sc[K_CT_C]
     for _ in range(n_iter):
         for s in range(n_seg):
-            r_h = inv_ct_h + plate / _poly(c, K_PLATE, 0.5 * (hot[s] + th[s]))
-            r_c = inv_ct_c + plate / _poly(c, K_PLATE, 0.5 * (cold[s] + tc[s]))
-            k_legs = kk[s]
-            joule = 0.5 * i * i * rr[s] + 0.5 * i * tt[s]
-            a11 = 1.0 / r_h + ah[s] * i + k_legs
-            a22 = 1.0 / r_c - ac[s] * i + k_legs
-            b1 = hot[s] / r_h + joule
-            b2 = cold[s] / r_c + joule
-            det = a11 * a22 - k_legs * k_legs
-            th[s] = (b1 * a22 + k_legs * b2) / det
-            tc[s] = (a11 * b2 + k_legs * b1) / det
+            th[s], tc[s] = _junction(inv_ct_h, inv_ct_c, plate, _poly(c, K_PLATE, 0.5 * (hot[s] + th[s])),
+                                     _poly(c, K_PLATE, 0.5 * (cold[s] + tc[s])), hot[s], cold[s], i, kk[s], rr[s],
+                                     tt[s], ah[s], ac[s])
         sum_voc = 0.0
         sum_r = 0.0
         for s in range(n_seg):
@@ -293,22 +322,28 @@ def teg_variant(hot, cold, current, m_exh, t_gas_in, m_cool, t_cool_in, dt, htc_
     mc_col = m_col * sc[C_COOL]
     c_hot = sc[C_HOT] / dt
     c_cold = sc[C_COLD] / dt
+    # reciprocals once: the march multiplies by them
+    inv_t_ref = 1.0 / sc[T_REF]
+    h_per_k = htc_scale * (sc[NUSSELT] / sc[D_H])  # h / k_gas
+    two_fin = 2.0 / (sc[FIN_K] * sc[FIN_T])
+    inv_mcg = 1.0 / max(mc_gas, 1e-12)
     t_gas = t_gas_in
     for s in range(n_seg):
-        k_gas = sc[K_REF] * pow_(t_gas / sc[T_REF], sc[K_EXP])
-        h = htc_scale * sc[NUSSELT] * k_gas / sc[D_H]
-        ml = math.sqrt(2.0 * h / (sc[FIN_K] * sc[FIN_T])) * sc[FIN_HALF]
+        h = h_per_k * (sc[K_REF] * pow_(t_gas * inv_t_ref, sc[K_EXP]))
+        ml = math.sqrt(h * two_fin) * sc[FIN_HALF]
         ha = h * (sc[BASE_AREA] + fin_efficiency(ml) * sc[FIN_AREA])
-        g = -mc_gas * expm1_(-ha / max(mc_gas, 1e-12)) if mc_gas > 0.0 else 0.0
+        g = -mc_gas * expm1_(-ha * inv_mcg) if mc_gas > 0.0 else 0.0
         tn = (c_hot * hot[s] + g * t_gas - q_h[s]) / (c_hot + g)
         hot_new[s] = tn
-        t_gas = t_gas - g * (t_gas - tn) / mc_gas if mc_gas > 0.0 else tn
-    g_col = -mc_col * expm1_(-cold_ua / max(mc_col, 1e-12)) if mc_col > 0.0 else 0.0
+        t_gas = t_gas - g * (t_gas - tn) * inv_mcg if mc_gas > 0.0 else tn
+    inv_mcc = 1.0 / max(mc_col, 1e-12)
+    g_col = -mc_col * expm1_(-cold_ua * inv_mcc) if mc_col > 0.0 else 0.0
+    inv_cc = 1.0 / (c_cold + g_col)
     t_col = t_cool_in
     for s in range(n_seg - 1, -1, -1):
-        tn = (c_cold * cold[s] + g_col * t_col + q_c[s]) / (c_cold + g_col)
+        tn = (c_cold * cold[s] + g_col * t_col + q_c[s]) * inv_cc
         cold_new[s] = tn
-        t_col = t_col + g_col * (tn - t_col) / mc_col if mc_col > 0.0 else tn
+        t_col = t_col + g_col * (tn - t_col) * inv_mcc if mc_col > 0.0 else tn
     stored = 0.0
     for s in range(n_seg):
         stored += c_hot * (hot_new[s] - hot[s]) + c_cold * (cold_new[s] - cold[s])
@@ -369,9 +404,9 @@ def _pq(a, b, c, t):
 (BW_TH, BW_TC, BW_QH, BW_QC, BW_VOC, BW_RR, BW_KK, BW_AH, BW_AC, BW_TT) = range(10)
 N_BWORK = 10
 # rows of teg_block's per-variant scratch (N_BVEC, B)
-(BV_I, BV_SVOC, BV_SR, BV_POW, BV_THMAX, BV_THSUM, BV_TCSUM, BV_TGAS, BV_MCG, BV_X, BV_Y, BV_GCOL, BV_TCOL,
- BV_STORED, BV_MCC) = range(15)
-N_BVEC = 15
+(BV_I, BV_SVOC, BV_SR, BV_POW, BV_THMAX, BV_THSUM, BV_TCSUM, BV_TGAS, BV_MCG, BV_IMCG, BV_HK, BV_GCOL, BV_TCOL,
+ BV_STORED, BV_MCC, BV_IMCC, BV_ICC, BV_X, BV_Y) = range(19)
+N_BVEC = 19
 
 
 @njit(cache=True, error_model="numpy")
@@ -379,14 +414,14 @@ def _props_rows(c, sc, nb, w, s):
     """_props over a block at segment s: w[BW_TH, s], w[BW_TC, s] in, the six
     properties out. (Whole tables and an index, no row views: a view costs a reference
     count increment and decrement.)"""
-    sp0, sp1, sp2 = c[S_P, 0], c[S_P, 1], c[S_P, 2]
     gp0, gp1, gp2 = c[SIG_P, 0], c[SIG_P, 1], c[SIG_P, 2]
-    kp0, kp1, kp2 = c[K_P, 0], c[K_P, 1], c[K_P, 2]
-    sn0, sn1, sn2 = c[S_N, 0], c[S_N, 1], c[S_N, 2]
     gn0, gn1, gn2 = c[SIG_N, 0], c[SIG_N, 1], c[SIG_N, 2]
-    kn0, kn1, kn2 = c[K_N, 0], c[K_N, 1], c[K_N, 2]
+    # as _poly_sum: k_p + k_n and S_p - S_n, coefficients summed first
+    k0, k1, k2 = c[K_P, 0] + 1.0 * c[K_N, 0], c[K_P, 1] + 1.0 * c[K_N, 1], c[K_P, 2] + 1.0 * c[K_N, 2]
+    s0, s1, s2 = c[S_P, 0] + -1.0 * c[S_N, 0], c[S_P, 1] + -1.0 * c[S_N, 1], c[S_P, 2] + -1.0 * c[S_N, 2]
     n = sc[N_COUPLES]
     leg = sc[LEG_GEO]
+    n_leg = n / leg
     r_ct = sc[R_CT]
     for b in range(nb):
         h_ = w[BW_TH, s, b]
@@ -396,19 +431,17 @@ def _props_rows(c, sc, nb, w, s):
         t0 = mid + half * _GL_X0
         t1 = mid + half * _GL_X1
         t2 = mid + half * _GL_X2
-        k_mean = 0.0 + _GL_W0H * (_pq(kp0, kp1, kp2, t0) + _pq(kn0, kn1, kn2, t0))
-        rho_mean = 0.0 + _GL_W0H * (1.0 / _pq(gp0, gp1, gp2, t0) + 1.0 / _pq(gn0, gn1, gn2, t0))
-        s_mean = 0.0 + _GL_W0H * (_pq(sp0, sp1, sp2, t0) - _pq(sn0, sn1, sn2, t0))
-        k_mean += _GL_W1H * (_pq(kp0, kp1, kp2, t1) + _pq(kn0, kn1, kn2, t1))
-        rho_mean += _GL_W1H * (1.0 / _pq(gp0, gp1, gp2, t1) + 1.0 / _pq(gn0, gn1, gn2, t1))
-        s_mean += _GL_W1H * (_pq(sp0, sp1, sp2, t1) - _pq(sn0, sn1, sn2, t1))
-        k_mean += _GL_W2H * (_pq(kp0, kp1, kp2, t2) + _pq(kn0, kn1, kn2, t2))
-        rho_mean += _GL_W2H * (1.0 / _pq(gp0, gp1, gp2, t2) + 1.0 / _pq(gn0, gn1, gn2, t2))
-        s_mean += _GL_W2H * (_pq(sp0, sp1, sp2, t2) - _pq(sn0, sn1, sn2, t2))
+        k_mean = 0.0 + _GL_W0H * _pq(k0, k1, k2, t0)
+        s_mean = 0.0 + _GL_W0H * _pq(s0, s1, s2, t0)
+        k_mean += _GL_W1H * _pq(k0, k1, k2, t1)
+        s_mean += _GL_W1H * _pq(s0, s1, s2, t1)
+        k_mean += _GL_W2H * _pq(k0, k1, k2, t2)
+        s_mean += _GL_W2H * _pq(s0, s1, s2, t2)
         k_legs = n * leg * k_mean
-        r = n * rho_mean / leg + r_ct
-        a_h = n * (_pq(sp0, sp1, sp2, h_) - _pq(sn0, sn1, sn2, h_))
-        a_c = n * (_pq(sp0, sp1, sp2, c_) - _pq(sn0, sn1, sn2, c_))
+        r = n_leg * _rho_num(_pq(gp0, gp1, gp2, t0), _pq(gn0, gn1, gn2, t0), _pq(gp0, gp1, gp2, t1),
+                             _pq(gn0, gn1, gn2, t1), _pq(gp0, gp1, gp2, t2), _pq(gn0, gn1, gn2, t2)) + r_ct
+        a_h = n * _pq(s0, s1, s2, h_)
+        a_c = n * _pq(s0, s1, s2, c_)
         v_oc = n * s_mean * (h_ - c_)
         w[BW_KK, s, b] = k_legs
         w[BW_RR, s, b] = r
@@ -427,20 +460,13 @@ def _junction_rows(c, sc, nb, hot, cold, vec, w, s):
     inv_ct_h = 1.0 / sc[K_CT_H]
     inv_ct_c = 1.0 / sc[K_CT_C]
     for b in range(nb):
-        i = vec[BV_I, b]
         h_ = hot[s, b]
         c_ = cold[s, b]
-        r_h = inv_ct_h + plate / _pq(pl0, pl1, pl2, 0.5 * (h_ + w[BW_TH, s, b]))
-        r_c = inv_ct_c + plate / _pq(pl0, pl1, pl2, 0.5 * (c_ + w[BW_TC, s, b]))
-        k_legs = w[BW_KK, s, b]
-        joule = 0.5 * i * i * w[BW_RR, s, b] + 0.5 * i * w[BW_TT, s, b]
-        a11 = 1.0 / r_h + w[BW_AH, s, b] * i + k_legs
-        a22 = 1.0 / r_c - w[BW_AC, s, b] * i + k_legs
-        b1 = h_ / r_h + joule
-        b2 = c_ / r_c + joule
-        det = a11 * a22 - k_legs * k_legs
-        w[BW_TH, s, b] = (b1 * a22 + k_legs * b2) / det
-        w[BW_TC, s, b] = (a11 * b2 + k_legs * b1) / det
+        th, tc = _junction(inv_ct_h, inv_ct_c, plate, _pq(pl0, pl1, pl2, 0.5 * (h_ + w[BW_TH, s, b])),
+                           _pq(pl0, pl1, pl2, 0.5 * (c_ + w[BW_TC, s, b])), h_, c_, vec[BV_I, b], w[BW_KK, s, b],
+                           w[BW_RR, s, b], w[BW_TT, s, b], w[BW_AH, s, b], w[BW_AC, s, b])
+        w[BW_TH, s, b] = th
+        w[BW_TC, s, b] = tc
 
 
 @njit(cache=True, error_model="numpy")
@@ -519,37 +545,55 @@ def teg_block(nb, hot, cold, current, m_exh, t_gas_in, m_cool, t_cool_in, dt, ht
     fin_half = sc[FIN_HALF]
     base_area = sc[BASE_AREA]
     fin_area = sc[FIN_AREA]
+    inv_t_ref = 1.0 / t_ref
+    nus_dh = nus / d_h
+    two_fin = 2.0 / fin_kt
     for b in range(nb):
         vec[BV_TGAS, b] = t_gas_in[b]
-        vec[BV_MCG, b] = m_exh[b] / ch * cp_gas
+        mc_gas = m_exh[b] / ch * cp_gas
+        vec[BV_MCG, b] = mc_gas
+        vec[BV_IMCG, b] = 1.0 / max(mc_gas, 1e-12)
+        vec[BV_HK, b] = htc_scale[b] * nus_dh
     for s in range(n_seg):
+        # in short loops: one loop of it all is bound by its dependency chain (~300 cycles
+        # a vector), short ones let the out-of-order core overlap iterations
         for b in range(nb):
-            k_gas = k_ref * pow_(vec[BV_TGAS, b] / t_ref, k_exp)
-            h = htc_scale[b] * nus * k_gas / d_h
-            ml = math.sqrt(2.0 * h / fin_kt) * fin_half
-            ha = h * (base_area + fin_efficiency(ml) * fin_area)
-            vec[BV_X, b] = expm1_(-ha / max(vec[BV_MCG, b], 1e-12))
+            vec[BV_X, b] = log_(vec[BV_TGAS, b] * inv_t_ref)
         for b in range(nb):
+            vec[BV_X, b] = exp_(k_exp * vec[BV_X, b])  # pow_
+        for b in range(nb):
+            h = vec[BV_HK, b] * (k_ref * vec[BV_X, b])
+            vec[BV_X, b] = h
+            vec[BV_Y, b] = fin_efficiency(math.sqrt(h * two_fin) * fin_half)
+        for b in range(nb):
+            ha = vec[BV_X, b] * (base_area + vec[BV_Y, b] * fin_area)
+            vec[BV_Y, b] = expm1_(-ha * vec[BV_IMCG, b])
+        for b in range(nb):
+            inv_mcg = vec[BV_IMCG, b]
             mc_gas = vec[BV_MCG, b]
             tg = vec[BV_TGAS, b]
-            g = -mc_gas * vec[BV_X, b] if mc_gas > 0.0 else 0.0
+            g = -mc_gas * vec[BV_Y, b] if mc_gas > 0.0 else 0.0
             tn = (c_hot * hot[s, b] + g * tg - w[BW_QH, s, b]) / (c_hot + g)
             hot_new[s, b] = tn
-            vec[BV_TGAS, b] = tg - g * (tg - tn) / mc_gas if mc_gas > 0.0 else tn
+            vec[BV_TGAS, b] = tg - g * (tg - tn) * inv_mcg if mc_gas > 0.0 else tn
     c_cool = sc[C_COOL]
     for b in range(nb):
         mc_col = m_cool[b] / ch * c_cool
+        inv_mcc = 1.0 / max(mc_col, 1e-12)
         vec[BV_MCC, b] = mc_col
-        vec[BV_GCOL, b] = -mc_col * expm1_(-cold_ua[b] / max(mc_col, 1e-12)) if mc_col > 0.0 else 0.0
+        vec[BV_IMCC, b] = inv_mcc
+        g_col = -mc_col * expm1_(-cold_ua[b] * inv_mcc) if mc_col > 0.0 else 0.0
+        vec[BV_GCOL, b] = g_col
+        vec[BV_ICC, b] = 1.0 / (c_cold + g_col)
         vec[BV_TCOL, b] = t_cool_in[b]
     for s in range(n_seg - 1, -1, -1):
         for b in range(nb):
             mc_col = vec[BV_MCC, b]
             gc = vec[BV_GCOL, b]
             tcl = vec[BV_TCOL, b]
-            tn = (c_cold * cold[s, b] + gc * tcl + w[BW_QC, s, b]) / (c_cold + gc)
+            tn = (c_cold * cold[s, b] + gc * tcl + w[BW_QC, s, b]) * vec[BV_ICC, b]
             cold_new[s, b] = tn
-            vec[BV_TCOL, b] = tcl + gc * (tn - tcl) / mc_col if mc_col > 0.0 else tn
+            vec[BV_TCOL, b] = tcl + gc * (tn - tcl) * vec[BV_IMCC, b] if mc_col > 0.0 else tn
     for b in range(nb):
         vec[BV_STORED, b] = 0.0
     for s in range(n_seg):
