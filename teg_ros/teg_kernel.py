@@ -219,10 +219,27 @@ def _poly_sum(c, row_a, row_b, sign, t):
     return acc
 
 
-@njit(cache=True, error_model="numpy")
-def _props(c, sc, th, tc):
+@njit(cache=True, error_model="numpy", inline="always")
+def _quad_mean_coeffs(c, row_a, row_b, sign):
+    """(a / 3, b, c) of the quadratic c[row_a] + sign c[row_b] = a t^2 + b t + c, for
+    _mean_q (zeros for a table that is not quadratic: then unused)."""
+    if c.shape[1] != 3:
+        return 0.0, 0.0, 0.0
+    return (c[row_a, 0] + sign * c[row_b, 0]) / 3.0, c[row_a, 1] + sign * c[row_b, 1], c[row_a, 2] + sign * c[row_b, 2]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _mean_q(abc, th, tc, mid):
+    """The mean of a t^2 + b t + c over [tc, th], abc = (a / 3, b, c), mid = (th + tc) / 2:
+    a (th^2 + th tc + tc^2) / 3 + b mid + c."""
+    return (abc[0] * (th * (th + tc) + tc * tc) + abc[1] * mid) + abc[2]
+
+
+@njit(cache=True, error_model="numpy", inline="always")  # as a call: ~25 % of the scalar step
+def _props(c, sc, th, tc, k_abc, s_abc):
     """Module properties for junction temperatures th, tc: leg conductance, resistance,
-    Seebeck of the couple at both junctions, open-circuit voltage and Thomson heat term."""
+    Seebeck of the couple at both junctions, open-circuit voltage and Thomson heat term.
+    k_abc, s_abc: _quad_mean_coeffs of k_p + k_n and S_p - S_n (used for quadratic tables)."""
     mid = 0.5 * (th + tc)
     half = 0.5 * (th - tc)
     # the 3 Gauss points written out (same operations, in the same order, as a loop over
@@ -231,12 +248,17 @@ def _props(c, sc, th, tc):
     t1 = mid + half * _GL_X1
     t2 = mid + half * _GL_X2
     # the p and n legs' conductivity and Seebeck polynomials as one (k_p + k_n, S_p - S_n)
-    k_mean = 0.0 + _GL_W0H * _poly_sum(c, K_P, K_N, 1.0, t0)
-    s_mean = 0.0 + _GL_W0H * _poly_sum(c, S_P, S_N, -1.0, t0)
-    k_mean += _GL_W1H * _poly_sum(c, K_P, K_N, 1.0, t1)
-    s_mean += _GL_W1H * _poly_sum(c, S_P, S_N, -1.0, t1)
-    k_mean += _GL_W2H * _poly_sum(c, K_P, K_N, 1.0, t2)
-    s_mean += _GL_W2H * _poly_sum(c, S_P, S_N, -1.0, t2)
+    if c.shape[1] == 3:
+        # quadratics: their means over [tc, th] in closed form (exact, as the Gauss rule)
+        k_mean = _mean_q(k_abc, th, tc, mid)
+        s_mean = _mean_q(s_abc, th, tc, mid)
+    else:
+        k_mean = 0.0 + _GL_W0H * _poly_sum(c, K_P, K_N, 1.0, t0)
+        s_mean = 0.0 + _GL_W0H * _poly_sum(c, S_P, S_N, -1.0, t0)
+        k_mean += _GL_W1H * _poly_sum(c, K_P, K_N, 1.0, t1)
+        s_mean += _GL_W1H * _poly_sum(c, S_P, S_N, -1.0, t1)
+        k_mean += _GL_W2H * _poly_sum(c, K_P, K_N, 1.0, t2)
+        s_mean += _GL_W2H * _poly_sum(c, S_P, S_N, -1.0, t2)
     n = sc[N_COUPLES]
     k_legs = n * sc[LEG_GEO] * k_mean
     r = n / sc[LEG_GEO] * _rho_num(_poly(c, SIG_P, t0), _poly(c, SIG_N, t0), _poly(c, SIG_P, t1),
@@ -277,10 +299,12 @@ def teg_variant(hot, cold, current, m_exh, t_gas_in, m_cool, t_cool_in, dt, htc_
     # properties at the current junction estimate are cached per segment: each
     # fixed-point pass solves the junction temperatures with them, then re-evaluates
     # them once at the new temperatures for the string current and the next pass.
+    k_abc = _quad_mean_coeffs(c, K_P, K_N, 1.0)
+    s_abc = _quad_mean_coeffs(c, S_P, S_N, -1.0)
     for s in range(n_seg):
         th[s] = hot[s]
         tc[s] = cold[s]
-        kk[s], rr[s], ah[s], ac[s], voc[s], tt[s] = _props(c, sc, th[s], tc[s])
+        kk[s], rr[s], ah[s], ac[s], voc[s], tt[s] = _props(c, sc, th[s], tc[s], k_abc, s_abc)
     i = current
     inv_ct_h = 1.0 / sc[K_CT_H]
     inv_ct_c = 1.0 / sc[K_CT_C]
@@ -292,7 +316,7 @@ def teg_variant(hot, cold, current, m_exh, t_gas_in, m_cool, t_cool_in, dt, htc_
         sum_voc = 0.0
         sum_r = 0.0
         for s in range(n_seg):
-            kk[s], rr[s], ah[s], ac[s], voc[s], tt[s] = _props(c, sc, th[s], tc[s])
+            kk[s], rr[s], ah[s], ac[s], voc[s], tt[s] = _props(c, sc, th[s], tc[s], k_abc, s_abc)
             sum_voc += voc[s]
             sum_r += rr[s]
         i = max(across * sum_voc, 0.0) / (2.0 * across * sum_r)
@@ -417,8 +441,9 @@ def _props_rows(c, sc, nb, w, s):
     gp0, gp1, gp2 = c[SIG_P, 0], c[SIG_P, 1], c[SIG_P, 2]
     gn0, gn1, gn2 = c[SIG_N, 0], c[SIG_N, 1], c[SIG_N, 2]
     # as _poly_sum: k_p + k_n and S_p - S_n, coefficients summed first
-    k0, k1, k2 = c[K_P, 0] + 1.0 * c[K_N, 0], c[K_P, 1] + 1.0 * c[K_N, 1], c[K_P, 2] + 1.0 * c[K_N, 2]
     s0, s1, s2 = c[S_P, 0] + -1.0 * c[S_N, 0], c[S_P, 1] + -1.0 * c[S_N, 1], c[S_P, 2] + -1.0 * c[S_N, 2]
+    k_abc = _quad_mean_coeffs(c, K_P, K_N, 1.0)  # as _props: the means in closed form
+    s_abc = _quad_mean_coeffs(c, S_P, S_N, -1.0)
     n = sc[N_COUPLES]
     leg = sc[LEG_GEO]
     n_leg = n / leg
@@ -431,12 +456,8 @@ def _props_rows(c, sc, nb, w, s):
         t0 = mid + half * _GL_X0
         t1 = mid + half * _GL_X1
         t2 = mid + half * _GL_X2
-        k_mean = 0.0 + _GL_W0H * _pq(k0, k1, k2, t0)
-        s_mean = 0.0 + _GL_W0H * _pq(s0, s1, s2, t0)
-        k_mean += _GL_W1H * _pq(k0, k1, k2, t1)
-        s_mean += _GL_W1H * _pq(s0, s1, s2, t1)
-        k_mean += _GL_W2H * _pq(k0, k1, k2, t2)
-        s_mean += _GL_W2H * _pq(s0, s1, s2, t2)
+        k_mean = _mean_q(k_abc, h_, c_, mid)
+        s_mean = _mean_q(s_abc, h_, c_, mid)
         k_legs = n * leg * k_mean
         r = n_leg * _rho_num(_pq(gp0, gp1, gp2, t0), _pq(gn0, gn1, gn2, t0), _pq(gp0, gp1, gp2, t1),
                              _pq(gn0, gn1, gn2, t1), _pq(gp0, gp1, gp2, t2), _pq(gn0, gn1, gn2, t2)) + r_ct
