@@ -826,9 +826,15 @@ def run_kernel(time_s, speed, accel, grade, prescribed, pre, dt,
 
     Two paths, the same floats: with the options off (and quadratic property
     polynomials) blocks of BLOCK variants are stepped stage by stage with the variant
-    index innermost (_run_blocks: vectorised module solve); with a control option on,
-    or for a single variant (where the block loops only cost), one variant at a time
-    through the per-variant functions (_run_variants)."""
+    index innermost (_run_blocks: vectorised module solve and heat-exchanger march, the
+    latter with teg_kernel's own exp/expm1/log in place of libm calls); with a control
+    option on, or for a single variant (where the block loops only cost), one variant at
+    a time through the per-variant functions (_run_variants).
+
+    numba's on-disk cache of this module holds the teg_kernel code compiled into it and
+    is keyed on this file only: after an edit of teg_kernel.py alone, delete
+    teg_ros/__pycache__/*.nbi (or touch this file), else the fused run keeps the old
+    TEG step while the nodes' teg_step_kernel has the new one."""
     if (osc[O_BYPASS] != 0.0 or osc[O_PUMP_OPT] != 0.0 or tpolys.shape[1] != 3
             or t_col.shape[0] == 1):
         _run_variants(time_s, speed, accel, grade, prescribed, pre, dt, vs, vpt, gears, fl_w, fl_t, cs, cpt, es,
