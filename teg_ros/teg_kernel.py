@@ -5,11 +5,12 @@ It is the model documented in teg_ros/teg.py, written as loops so that numba com
 ``teg_step_kernel`` (teg.teg_step) and the in-process solver's fused loop
 (teg_ros.kernels.run_kernel) directly on its option path; its block path calls
 ``teg_block``, the same operations per variant in the same order over a block of variants
-(structure of arrays, vectorised), so all give the same floats. Material properties are evaluated by Horner's rule; integral means over
-[T_c, T_h] by 3-point Gauss-Legendre (exact for the quadratic Seebeck and conductivity
-polynomials, accurate to < 1e-6 for the resistivity 1/sigma). teg.solve_modules_reference
-is the plain-numpy version built on teg_ros.te_materials, against which the kernel is
-tested.
+(structure of arrays, vectorised), so all give the same floats. Material properties are
+evaluated by Horner's rule; integral means over [T_c, T_h] of the resistivity 1/sigma by
+3-point Gauss-Legendre (accurate to < 1e-6), of the quadratic Seebeck and conductivity
+polynomials in closed form (exact, as the Gauss rule; other degrees by the Gauss rule).
+teg.solve_modules_reference is the plain-numpy version built on teg_ros.te_materials,
+against which the kernel is tested.
 
 No fastmath: IEEE semantics are kept, so results do not depend on inlining.
 """
@@ -413,9 +414,9 @@ def teg_step_kernel(hot, cold, current, m_exh, t_gas_in, m_cool, t_cool_in, dt, 
 # teg_variant's arithmetic, operation for operation in the same order for every variant,
 # with the variant index innermost: (n_seg, B) tables, (B,) vectors. The module solve
 # (properties, junction solves, sums) is straight-line over the variants, so LLVM
-# vectorises it; the heat-exchanger march keeps its libm calls (pow, tanh, expm1) in
-# loops of their own over the block, so the rest of the march vectorises and the
-# out-of-order core overlaps the calls of independent variants. Only for quadratic
+# vectorises it; so does the heat-exchanger march (its exp, expm1, log are the kernel's
+# own arithmetic, not libm calls), in short loops over the block so that the
+# out-of-order core overlaps independent variants. Only for quadratic
 # polynomial tables (the shipped ones); teg_variant stays the definition
 # (tests/test_batch_block.py checks they agree bit for bit).
 
