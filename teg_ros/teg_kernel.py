@@ -5,11 +5,12 @@ It is the model documented in teg_ros/teg.py, written as loops so that numba com
 ``teg_step_kernel`` (teg.teg_step) and the in-process solver's fused loop
 (teg_ros.kernels.run_kernel) directly on its option path; its block path calls
 ``teg_block``, the same operations per variant in the same order over a block of variants
-(structure of arrays, vectorised), so all give the same floats. Material properties are evaluated by Horner's rule; integral means over
-[T_c, T_h] by 3-point Gauss-Legendre (exact for the quadratic Seebeck and conductivity
-polynomials, accurate to < 1e-6 for the resistivity 1/sigma). teg.solve_modules_reference
-is the plain-numpy version built on teg_ros.te_materials, against which the kernel is
-tested.
+(structure of arrays, vectorised), so all give the same floats. Material properties are
+evaluated by Horner's rule; integral means over [T_c, T_h] of the resistivity 1/sigma by
+3-point Gauss-Legendre (accurate to < 1e-6), of the quadratic Seebeck and conductivity
+polynomials in closed form (exact, as the Gauss rule; other degrees by the Gauss rule).
+teg.solve_modules_reference is the plain-numpy version built on teg_ros.te_materials,
+against which the kernel is tested.
 
 No fastmath: IEEE semantics are kept, so results do not depend on inlining.
 """
@@ -19,7 +20,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 # indices into the scalar parameter vector
 (N_COUPLES, LEG_GEO, R_CT, K_CT_H, K_CT_C, PLATE_GEO, ACROSS, PER_SEG, CHANNELS, STRINGS,
@@ -39,6 +42,132 @@ _GL_X0, _GL_X1, _GL_X2 = _GL_X
 _GL_W0H, _GL_W1H, _GL_W2H = (0.5 * w for w in _GL_W)
 
 
+# -- exp, expm1, log in plain arithmetic --------------------------------------------------
+# The heat-exchanger march needs (T/T_ref)^k, tanh and expm1 per segment and variant. libm's
+# scalar calls were ~40 % of a batch run; these are straight-line IEEE arithmetic (no
+# fastmath, no FMA contraction), so LLVM vectorises the block loops over them and the
+# scalar and block paths still give the same floats. Accuracy (tests/test_kernel_math.py,
+# against long double): expm1 <= 1.1 ulp on x <= 0, exp <= 0.9 ulp, log <= 0.75 ulp, where
+# libm is within 0.5-0.75 ulp: the results differ from libm's by rounding only. Inlined
+# by numba (inline="always") so that LLVM sees whole loop bodies to vectorise.
+
+@intrinsic
+def _f64_bits(typingctx, x):
+    """The bits of a float64 as an int64 (a bitcast)."""
+    if x != types.float64:
+        return None
+
+    def codegen(context, builder, sig, args):
+        return builder.bitcast(args[0], ir.IntType(64))
+    return types.int64(types.float64), codegen
+
+
+@intrinsic
+def _bits_f64(typingctx, x):
+    """The float64 with the bits of an int64 (a bitcast)."""
+    if x != types.int64:
+        return None
+
+    def codegen(context, builder, sig, args):
+        return builder.bitcast(args[0], ir.DoubleType())
+    return types.float64(types.int64), codegen
+
+
+_LN2_HI = 6.93147180369123816490e-01  # ln 2 = _LN2_HI + _LN2_LO, _LN2_HI with 32 bits (fdlibm)
+_LN2_LO = 1.90821492927058770002e-10
+_INV_LN2 = 1.44269504088896338700e+00
+_SHIFTER = 6755399441055744.0  # 1.5 * 2^52: x + _SHIFTER holds round(x) in its low mantissa bits
+_SHIFTER_BITS = 0x4338000000000000  # the bits of _SHIFTER
+_SQRT2 = 1.4142135623730951
+# expm1 on |r| <= ln2 / 2: Taylor to r^13 (truncation < 2e-17 relative)
+_E2, _E3, _E4, _E5, _E6, _E7, _E8, _E9, _E10, _E11, _E12, _E13 = (1.0 / math.factorial(n) for n in range(2, 14))
+# log(1 + f) = f - hfsq + s (hfsq + R(s^2)), s = f / (2 + f): fdlibm's e_log.c coefficients
+_LG1 = 6.666666666666735130e-01
+_LG2 = 3.999999999940941908e-01
+_LG3 = 2.857142874366239149e-01
+_LG4 = 2.222219843214978396e-01
+_LG5 = 1.818357216161805012e-01
+_LG6 = 1.531383769920937332e-01
+_LG7 = 1.479819860511658591e-01
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _expm1_reduced(r):
+    """expm1(r) for |r| <= ln2 / 2: r + r^2 p(r), p by Estrin's scheme (a dependency
+    chain of 4 multiply-adds instead of Horner's 11: the single run's march is latency
+    bound)."""
+    r2 = r * r
+    r4 = r2 * r2
+    b0 = (_E2 + _E3 * r) + (_E4 + _E5 * r) * r2
+    b1 = (_E6 + _E7 * r) + (_E8 + _E9 * r) * r2
+    b2 = (_E10 + _E11 * r) + (_E12 + _E13 * r) * r2
+    p = (b0 + b1 * r4) + b2 * (r4 * r4)
+    return r + r2 * p
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _reduce(x):
+    """x = k ln2 + r, |r| <= ln2 / 2 (x within +-709): (k as a float, r, 2^k)."""
+    t = x * _INV_LN2 + _SHIFTER
+    kf = t - _SHIFTER
+    r = (x - kf * _LN2_HI) - kf * _LN2_LO
+    two_k = _bits_f64((_f64_bits(t) - _SHIFTER_BITS + 1023) << 52)
+    return kf, r, two_k
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def expm1_(x):
+    """math.expm1 to ~1 ulp, vectorisable. Exact -1.0 below -40 (as libm's); x above 709
+    is taken as 709 (only x <= 0 is used here); NaN stays NaN."""
+    xc = x if not (x < -40.0) else -40.0
+    xc = xc if not (xc > 709.0) else 709.0
+    kf, r, two_k = _reduce(xc)
+    em = _expm1_reduced(r)
+    return em if kf == 0.0 else two_k * em + (two_k - 1.0)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def exp_(x):
+    """math.exp to ~1 ulp, vectorisable, for x within [-708, 709] (clamped to it)."""
+    xc = x if not (x < -708.0) else -708.0
+    xc = xc if not (xc > 709.0) else 709.0
+    kf, r, two_k = _reduce(xc)
+    return two_k * (1.0 + _expm1_reduced(r))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def log_(x):
+    """math.log to ~0.75 ulp, vectorisable, for positive normal x (NaN for x <= 0, inf,
+    NaN; subnormals not handled)."""
+    bits = _f64_bits(x)
+    e = ((bits >> 52) & 0x7ff) - 1023
+    m = _bits_f64((bits & 0x000fffffffffffff) | 0x3ff0000000000000)  # x = 2^e m, m in [1, 2)
+    big = m > _SQRT2
+    m = m * 0.5 if big else m
+    ef = (_bits_f64(e + _SHIFTER_BITS) - _SHIFTER) + (1.0 if big else 0.0)
+    f = m - 1.0
+    s = f / (2.0 + f)
+    z = s * s
+    w = z * z
+    r = z * (_LG1 + w * (_LG3 + w * (_LG5 + w * _LG7))) + w * (_LG2 + w * (_LG4 + w * _LG6))
+    hfsq = 0.5 * f * f
+    res = ef * _LN2_HI - ((hfsq - (s * (hfsq + r) + ef * _LN2_LO)) - f)
+    return res if (x > 0.0 and x < math.inf) else math.nan
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def pow_(x, y):
+    """x ** y = exp(y log x) for x > 0 (relative error ~2 ulp for |y log x| of order 1)."""
+    return exp_(y * log_(x))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def fin_efficiency(ml):
+    """tanh(ml) / ml, with tanh(ml) = -e / (2 + e), e = expm1(-2 ml) (ml >= 0)."""
+    e = expm1_(-2.0 * ml)
+    return -e / ((2.0 + e) * ml)
+
+
 @njit(cache=True, error_model="numpy")
 def _poly(c, row, t):
     if c.shape[1] == 3:  # quadratics (the shipped tables): straight-line, same floats as the loop
@@ -49,10 +178,69 @@ def _poly(c, row, t):
     return acc
 
 
-@njit(cache=True, error_model="numpy")
-def _props(c, sc, th, tc):
+@njit(cache=True, error_model="numpy", inline="always")
+def _rho_num(gp0, gn0, gp1, gn1, gp2, gn2):
+    """The Gauss mean of the couple's resistivity, sum_q w_q (1/sigma_p + 1/sigma_n)(t_q),
+    over one division: (sum_q w_q p_q prod_{j != q} q_j) / prod_q q_q with p = sigma_p +
+    sigma_n, q = sigma_p sigma_n (the divider was the module solve's bottleneck)."""
+    q0 = gp0 * gn0
+    q1 = gp1 * gn1
+    q2 = gp2 * gn2
+    num = _GL_W0H * (gp0 + gn0) * (q1 * q2) + _GL_W1H * (gp1 + gn1) * (q0 * q2) + _GL_W2H * (gp2 + gn2) * (q0 * q1)
+    return num / (q0 * q1 * q2)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _junction(inv_ct_h, inv_ct_c, plate, kp_h, kp_c, h_, c_, i, k_legs, rr, tt, ah, ac):
+    """One fixed-point pass's junction temperatures (th, tc) of a segment: the 2 x 2
+    balance G_h (h_ - th) = ..., solved with every row scaled by the side's
+    D = R_ct k_plate + plate (G = k_plate / D), so one division: with kp the plate
+    conductivity at the side's mean temperature."""
+    d_h = inv_ct_h * kp_h + plate
+    d_c = inv_ct_c * kp_c + plate
+    joule = 0.5 * i * i * rr + 0.5 * i * tt
+    a11 = kp_h + (ah * i + k_legs) * d_h
+    a22 = kp_c + (k_legs - ac * i) * d_c
+    b1 = h_ * kp_h + joule * d_h
+    b2 = c_ * kp_c + joule * d_c
+    inv_det = 1.0 / (a11 * a22 - (k_legs * k_legs) * (d_h * d_c))
+    return (b1 * a22 + k_legs * d_h * b2) * inv_det, (a11 * b2 + k_legs * d_c * b1) * inv_det
+
+
+@njit(cache=True, error_model="numpy", inline="always")  # a call per use costs the scalar path ~20 %
+def _poly_sum(c, row_a, row_b, sign, t):
+    """_poly of the polynomial c[row_a] + sign c[row_b] (sign = +-1: coefficients summed
+    first, one Horner pass for the couple's p and n legs)."""
+    if c.shape[1] == 3:
+        return ((c[row_a, 0] + sign * c[row_b, 0]) * t + (c[row_a, 1] + sign * c[row_b, 1])) * t + (
+            c[row_a, 2] + sign * c[row_b, 2])
+    acc = 0.0
+    for j in range(c.shape[1]):
+        acc = acc * t + (c[row_a, j] + sign * c[row_b, j])
+    return acc
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _quad_mean_coeffs(c, row_a, row_b, sign):
+    """(a / 3, b, c) of the quadratic c[row_a] + sign c[row_b] = a t^2 + b t + c, for
+    _mean_q (zeros for a table that is not quadratic: then unused)."""
+    if c.shape[1] != 3:
+        return 0.0, 0.0, 0.0
+    return (c[row_a, 0] + sign * c[row_b, 0]) / 3.0, c[row_a, 1] + sign * c[row_b, 1], c[row_a, 2] + sign * c[row_b, 2]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _mean_q(abc, th, tc, mid):
+    """The mean of a t^2 + b t + c over [tc, th], abc = (a / 3, b, c), mid = (th + tc) / 2:
+    a (th^2 + th tc + tc^2) / 3 + b mid + c."""
+    return (abc[0] * (th * (th + tc) + tc * tc) + abc[1] * mid) + abc[2]
+
+
+@njit(cache=True, error_model="numpy", inline="always")  # as a call: ~25 % of the scalar step
+def _props(c, sc, th, tc, k_abc, s_abc):
     """Module properties for junction temperatures th, tc: leg conductance, resistance,
-    Seebeck of the couple at both junctions, open-circuit voltage and Thomson heat term."""
+    Seebeck of the couple at both junctions, open-circuit voltage and Thomson heat term.
+    k_abc, s_abc: _quad_mean_coeffs of k_p + k_n and S_p - S_n (used for quadratic tables)."""
     mid = 0.5 * (th + tc)
     half = 0.5 * (th - tc)
     # the 3 Gauss points written out (same operations, in the same order, as a loop over
@@ -60,20 +248,24 @@ def _props(c, sc, th, tc):
     t0 = mid + half * _GL_X0
     t1 = mid + half * _GL_X1
     t2 = mid + half * _GL_X2
-    k_mean = 0.0 + _GL_W0H * (_poly(c, K_P, t0) + _poly(c, K_N, t0))
-    rho_mean = 0.0 + _GL_W0H * (1.0 / _poly(c, SIG_P, t0) + 1.0 / _poly(c, SIG_N, t0))
-    s_mean = 0.0 + _GL_W0H * (_poly(c, S_P, t0) - _poly(c, S_N, t0))
-    k_mean += _GL_W1H * (_poly(c, K_P, t1) + _poly(c, K_N, t1))
-    rho_mean += _GL_W1H * (1.0 / _poly(c, SIG_P, t1) + 1.0 / _poly(c, SIG_N, t1))
-    s_mean += _GL_W1H * (_poly(c, S_P, t1) - _poly(c, S_N, t1))
-    k_mean += _GL_W2H * (_poly(c, K_P, t2) + _poly(c, K_N, t2))
-    rho_mean += _GL_W2H * (1.0 / _poly(c, SIG_P, t2) + 1.0 / _poly(c, SIG_N, t2))
-    s_mean += _GL_W2H * (_poly(c, S_P, t2) - _poly(c, S_N, t2))
+    # the p and n legs' conductivity and Seebeck polynomials as one (k_p + k_n, S_p - S_n)
+    if c.shape[1] == 3:
+        # quadratics: their means over [tc, th] in closed form (exact, as the Gauss rule)
+        k_mean = _mean_q(k_abc, th, tc, mid)
+        s_mean = _mean_q(s_abc, th, tc, mid)
+    else:
+        k_mean = 0.0 + _GL_W0H * _poly_sum(c, K_P, K_N, 1.0, t0)
+        s_mean = 0.0 + _GL_W0H * _poly_sum(c, S_P, S_N, -1.0, t0)
+        k_mean += _GL_W1H * _poly_sum(c, K_P, K_N, 1.0, t1)
+        s_mean += _GL_W1H * _poly_sum(c, S_P, S_N, -1.0, t1)
+        k_mean += _GL_W2H * _poly_sum(c, K_P, K_N, 1.0, t2)
+        s_mean += _GL_W2H * _poly_sum(c, S_P, S_N, -1.0, t2)
     n = sc[N_COUPLES]
     k_legs = n * sc[LEG_GEO] * k_mean
-    r = n * rho_mean / sc[LEG_GEO] + sc[R_CT]
-    a_h = n * (_poly(c, S_P, th) - _poly(c, S_N, th))
-    a_c = n * (_poly(c, S_P, tc) - _poly(c, S_N, tc))
+    r = n / sc[LEG_GEO] * _rho_num(_poly(c, SIG_P, t0), _poly(c, SIG_N, t0), _poly(c, SIG_P, t1),
+                                   _poly(c, SIG_N, t1), _poly(c, SIG_P, t2), _poly(c, SIG_N, t2)) + sc[R_CT]
+    a_h = n * _poly_sum(c, S_P, S_N, -1.0, th)
+    a_c = n * _poly_sum(c, S_P, S_N, -1.0, tc)
     v_oc = n * s_mean * (th - tc)
     theta = a_h * th - a_c * tc - v_oc
     return k_legs, r, a_h, a_c, v_oc, theta
@@ -108,30 +300,24 @@ def teg_variant(hot, cold, current, m_exh, t_gas_in, m_cool, t_cool_in, dt, htc_
     # properties at the current junction estimate are cached per segment: each
     # fixed-point pass solves the junction temperatures with them, then re-evaluates
     # them once at the new temperatures for the string current and the next pass.
+    k_abc = _quad_mean_coeffs(c, K_P, K_N, 1.0)
+    s_abc = _quad_mean_coeffs(c, S_P, S_N, -1.0)
     for s in range(n_seg):
         th[s] = hot[s]
         tc[s] = cold[s]
-        kk[s], rr[s], ah[s], ac[s], voc[s], tt[s] = _props(c, sc, th[s], tc[s])
+        kk[s], rr[s], ah[s], ac[s], voc[s], tt[s] = _props(c, sc, th[s], tc[s], k_abc, s_abc)
     i = current
     inv_ct_h = 1.0 / sc[K_CT_H]
     inv_ct_c = 1.0 / sc[K_CT_C]
     for _ in range(n_iter):
         for s in range(n_seg):
-            r_h = inv_ct_h + plate / _poly(c, K_PLATE, 0.5 * (hot[s] + th[s]))
-            r_c = inv_ct_c + plate / _poly(c, K_PLATE, 0.5 * (cold[s] + tc[s]))
-            k_legs = kk[s]
-            joule = 0.5 * i * i * rr[s] + 0.5 * i * tt[s]
-            a11 = 1.0 / r_h + ah[s] * i + k_legs
-            a22 = 1.0 / r_c - ac[s] * i + k_legs
-            b1 = hot[s] / r_h + joule
-            b2 = cold[s] / r_c + joule
-            det = a11 * a22 - k_legs * k_legs
-            th[s] = (b1 * a22 + k_legs * b2) / det
-            tc[s] = (a11 * b2 + k_legs * b1) / det
+            th[s], tc[s] = _junction(inv_ct_h, inv_ct_c, plate, _poly(c, K_PLATE, 0.5 * (hot[s] + th[s])),
+                                     _poly(c, K_PLATE, 0.5 * (cold[s] + tc[s])), hot[s], cold[s], i, kk[s], rr[s],
+                                     tt[s], ah[s], ac[s])
         sum_voc = 0.0
         sum_r = 0.0
         for s in range(n_seg):
-            kk[s], rr[s], ah[s], ac[s], voc[s], tt[s] = _props(c, sc, th[s], tc[s])
+            kk[s], rr[s], ah[s], ac[s], voc[s], tt[s] = _props(c, sc, th[s], tc[s], k_abc, s_abc)
             sum_voc += voc[s]
             sum_r += rr[s]
         i = max(across * sum_voc, 0.0) / (2.0 * across * sum_r)
@@ -161,22 +347,28 @@ def teg_variant(hot, cold, current, m_exh, t_gas_in, m_cool, t_cool_in, dt, htc_
     mc_col = m_col * sc[C_COOL]
     c_hot = sc[C_HOT] / dt
     c_cold = sc[C_COLD] / dt
+    # reciprocals once: the march multiplies by them
+    inv_t_ref = 1.0 / sc[T_REF]
+    h_per_k = htc_scale * (sc[NUSSELT] / sc[D_H])  # h / k_gas
+    two_fin = 2.0 / (sc[FIN_K] * sc[FIN_T])
+    inv_mcg = 1.0 / max(mc_gas, 1e-12)
     t_gas = t_gas_in
     for s in range(n_seg):
-        k_gas = sc[K_REF] * (t_gas / sc[T_REF]) ** sc[K_EXP]
-        h = htc_scale * sc[NUSSELT] * k_gas / sc[D_H]
-        ml = math.sqrt(2.0 * h / (sc[FIN_K] * sc[FIN_T])) * sc[FIN_HALF]
-        ha = h * (sc[BASE_AREA] + math.tanh(ml) / ml * sc[FIN_AREA])
-        g = -mc_gas * math.expm1(-ha / max(mc_gas, 1e-12)) if mc_gas > 0.0 else 0.0
+        h = h_per_k * (sc[K_REF] * pow_(t_gas * inv_t_ref, sc[K_EXP]))
+        ml = math.sqrt(h * two_fin) * sc[FIN_HALF]
+        ha = h * (sc[BASE_AREA] + fin_efficiency(ml) * sc[FIN_AREA])
+        g = -mc_gas * expm1_(-ha * inv_mcg) if mc_gas > 0.0 else 0.0
         tn = (c_hot * hot[s] + g * t_gas - q_h[s]) / (c_hot + g)
         hot_new[s] = tn
-        t_gas = t_gas - g * (t_gas - tn) / mc_gas if mc_gas > 0.0 else tn
-    g_col = -mc_col * math.expm1(-cold_ua / max(mc_col, 1e-12)) if mc_col > 0.0 else 0.0
+        t_gas = t_gas - g * (t_gas - tn) * inv_mcg if mc_gas > 0.0 else tn
+    inv_mcc = 1.0 / max(mc_col, 1e-12)
+    g_col = -mc_col * expm1_(-cold_ua * inv_mcc) if mc_col > 0.0 else 0.0
+    inv_cc = 1.0 / (c_cold + g_col)
     t_col = t_cool_in
     for s in range(n_seg - 1, -1, -1):
-        tn = (c_cold * cold[s] + g_col * t_col + q_c[s]) / (c_cold + g_col)
+        tn = (c_cold * cold[s] + g_col * t_col + q_c[s]) * inv_cc
         cold_new[s] = tn
-        t_col = t_col + g_col * (tn - t_col) / mc_col if mc_col > 0.0 else tn
+        t_col = t_col + g_col * (tn - t_col) * inv_mcc if mc_col > 0.0 else tn
     stored = 0.0
     for s in range(n_seg):
         stored += c_hot * (hot_new[s] - hot[s]) + c_cold * (cold_new[s] - cold[s])
@@ -222,9 +414,9 @@ def teg_step_kernel(hot, cold, current, m_exh, t_gas_in, m_cool, t_cool_in, dt, 
 # teg_variant's arithmetic, operation for operation in the same order for every variant,
 # with the variant index innermost: (n_seg, B) tables, (B,) vectors. The module solve
 # (properties, junction solves, sums) is straight-line over the variants, so LLVM
-# vectorises it; the heat-exchanger march keeps its libm calls (pow, tanh, expm1) in
-# loops of their own over the block, so the rest of the march vectorises and the
-# out-of-order core overlaps the calls of independent variants. Only for quadratic
+# vectorises it; so does the heat-exchanger march (its exp, expm1, log are the kernel's
+# own arithmetic, not libm calls), in short loops over the block so that the
+# out-of-order core overlaps independent variants. Only for quadratic
 # polynomial tables (the shipped ones); teg_variant stays the definition
 # (tests/test_batch_block.py checks they agree bit for bit).
 
@@ -237,9 +429,9 @@ def _pq(a, b, c, t):
 (BW_TH, BW_TC, BW_QH, BW_QC, BW_VOC, BW_RR, BW_KK, BW_AH, BW_AC, BW_TT) = range(10)
 N_BWORK = 10
 # rows of teg_block's per-variant scratch (N_BVEC, B)
-(BV_I, BV_SVOC, BV_SR, BV_POW, BV_THMAX, BV_THSUM, BV_TCSUM, BV_TGAS, BV_MCG, BV_X, BV_Y, BV_GCOL, BV_TCOL,
- BV_STORED, BV_MCC) = range(15)
-N_BVEC = 15
+(BV_I, BV_SVOC, BV_SR, BV_POW, BV_THMAX, BV_THSUM, BV_TCSUM, BV_TGAS, BV_MCG, BV_IMCG, BV_HK, BV_GCOL, BV_TCOL,
+ BV_STORED, BV_MCC, BV_IMCC, BV_ICC, BV_X, BV_Y) = range(19)
+N_BVEC = 19
 
 
 @njit(cache=True, error_model="numpy")
@@ -247,14 +439,15 @@ def _props_rows(c, sc, nb, w, s):
     """_props over a block at segment s: w[BW_TH, s], w[BW_TC, s] in, the six
     properties out. (Whole tables and an index, no row views: a view costs a reference
     count increment and decrement.)"""
-    sp0, sp1, sp2 = c[S_P, 0], c[S_P, 1], c[S_P, 2]
     gp0, gp1, gp2 = c[SIG_P, 0], c[SIG_P, 1], c[SIG_P, 2]
-    kp0, kp1, kp2 = c[K_P, 0], c[K_P, 1], c[K_P, 2]
-    sn0, sn1, sn2 = c[S_N, 0], c[S_N, 1], c[S_N, 2]
     gn0, gn1, gn2 = c[SIG_N, 0], c[SIG_N, 1], c[SIG_N, 2]
-    kn0, kn1, kn2 = c[K_N, 0], c[K_N, 1], c[K_N, 2]
+    # as _poly_sum: k_p + k_n and S_p - S_n, coefficients summed first
+    s0, s1, s2 = c[S_P, 0] + -1.0 * c[S_N, 0], c[S_P, 1] + -1.0 * c[S_N, 1], c[S_P, 2] + -1.0 * c[S_N, 2]
+    k_abc = _quad_mean_coeffs(c, K_P, K_N, 1.0)  # as _props: the means in closed form
+    s_abc = _quad_mean_coeffs(c, S_P, S_N, -1.0)
     n = sc[N_COUPLES]
     leg = sc[LEG_GEO]
+    n_leg = n / leg
     r_ct = sc[R_CT]
     for b in range(nb):
         h_ = w[BW_TH, s, b]
@@ -264,19 +457,13 @@ def _props_rows(c, sc, nb, w, s):
         t0 = mid + half * _GL_X0
         t1 = mid + half * _GL_X1
         t2 = mid + half * _GL_X2
-        k_mean = 0.0 + _GL_W0H * (_pq(kp0, kp1, kp2, t0) + _pq(kn0, kn1, kn2, t0))
-        rho_mean = 0.0 + _GL_W0H * (1.0 / _pq(gp0, gp1, gp2, t0) + 1.0 / _pq(gn0, gn1, gn2, t0))
-        s_mean = 0.0 + _GL_W0H * (_pq(sp0, sp1, sp2, t0) - _pq(sn0, sn1, sn2, t0))
-        k_mean += _GL_W1H * (_pq(kp0, kp1, kp2, t1) + _pq(kn0, kn1, kn2, t1))
-        rho_mean += _GL_W1H * (1.0 / _pq(gp0, gp1, gp2, t1) + 1.0 / _pq(gn0, gn1, gn2, t1))
-        s_mean += _GL_W1H * (_pq(sp0, sp1, sp2, t1) - _pq(sn0, sn1, sn2, t1))
-        k_mean += _GL_W2H * (_pq(kp0, kp1, kp2, t2) + _pq(kn0, kn1, kn2, t2))
-        rho_mean += _GL_W2H * (1.0 / _pq(gp0, gp1, gp2, t2) + 1.0 / _pq(gn0, gn1, gn2, t2))
-        s_mean += _GL_W2H * (_pq(sp0, sp1, sp2, t2) - _pq(sn0, sn1, sn2, t2))
+        k_mean = _mean_q(k_abc, h_, c_, mid)
+        s_mean = _mean_q(s_abc, h_, c_, mid)
         k_legs = n * leg * k_mean
-        r = n * rho_mean / leg + r_ct
-        a_h = n * (_pq(sp0, sp1, sp2, h_) - _pq(sn0, sn1, sn2, h_))
-        a_c = n * (_pq(sp0, sp1, sp2, c_) - _pq(sn0, sn1, sn2, c_))
+        r = n_leg * _rho_num(_pq(gp0, gp1, gp2, t0), _pq(gn0, gn1, gn2, t0), _pq(gp0, gp1, gp2, t1),
+                             _pq(gn0, gn1, gn2, t1), _pq(gp0, gp1, gp2, t2), _pq(gn0, gn1, gn2, t2)) + r_ct
+        a_h = n * _pq(s0, s1, s2, h_)
+        a_c = n * _pq(s0, s1, s2, c_)
         v_oc = n * s_mean * (h_ - c_)
         w[BW_KK, s, b] = k_legs
         w[BW_RR, s, b] = r
@@ -295,20 +482,13 @@ def _junction_rows(c, sc, nb, hot, cold, vec, w, s):
     inv_ct_h = 1.0 / sc[K_CT_H]
     inv_ct_c = 1.0 / sc[K_CT_C]
     for b in range(nb):
-        i = vec[BV_I, b]
         h_ = hot[s, b]
         c_ = cold[s, b]
-        r_h = inv_ct_h + plate / _pq(pl0, pl1, pl2, 0.5 * (h_ + w[BW_TH, s, b]))
-        r_c = inv_ct_c + plate / _pq(pl0, pl1, pl2, 0.5 * (c_ + w[BW_TC, s, b]))
-        k_legs = w[BW_KK, s, b]
-        joule = 0.5 * i * i * w[BW_RR, s, b] + 0.5 * i * w[BW_TT, s, b]
-        a11 = 1.0 / r_h + w[BW_AH, s, b] * i + k_legs
-        a22 = 1.0 / r_c - w[BW_AC, s, b] * i + k_legs
-        b1 = h_ / r_h + joule
-        b2 = c_ / r_c + joule
-        det = a11 * a22 - k_legs * k_legs
-        w[BW_TH, s, b] = (b1 * a22 + k_legs * b2) / det
-        w[BW_TC, s, b] = (a11 * b2 + k_legs * b1) / det
+        th, tc = _junction(inv_ct_h, inv_ct_c, plate, _pq(pl0, pl1, pl2, 0.5 * (h_ + w[BW_TH, s, b])),
+                           _pq(pl0, pl1, pl2, 0.5 * (c_ + w[BW_TC, s, b])), h_, c_, vec[BV_I, b], w[BW_KK, s, b],
+                           w[BW_RR, s, b], w[BW_TT, s, b], w[BW_AH, s, b], w[BW_AC, s, b])
+        w[BW_TH, s, b] = th
+        w[BW_TC, s, b] = tc
 
 
 @njit(cache=True, error_model="numpy")
@@ -387,47 +567,55 @@ def teg_block(nb, hot, cold, current, m_exh, t_gas_in, m_cool, t_cool_in, dt, ht
     fin_half = sc[FIN_HALF]
     base_area = sc[BASE_AREA]
     fin_area = sc[FIN_AREA]
+    inv_t_ref = 1.0 / t_ref
+    nus_dh = nus / d_h
+    two_fin = 2.0 / fin_kt
     for b in range(nb):
         vec[BV_TGAS, b] = t_gas_in[b]
-        vec[BV_MCG, b] = m_exh[b] / ch * cp_gas
+        mc_gas = m_exh[b] / ch * cp_gas
+        vec[BV_MCG, b] = mc_gas
+        vec[BV_IMCG, b] = 1.0 / max(mc_gas, 1e-12)
+        vec[BV_HK, b] = htc_scale[b] * nus_dh
     for s in range(n_seg):
+        # in short loops: one loop of it all is bound by its dependency chain (~300 cycles
+        # a vector), short ones let the out-of-order core overlap iterations
         for b in range(nb):
-            vec[BV_X, b] = vec[BV_TGAS, b] / t_ref
+            vec[BV_X, b] = log_(vec[BV_TGAS, b] * inv_t_ref)
         for b in range(nb):
-            vec[BV_X, b] = vec[BV_X, b] ** k_exp
+            vec[BV_X, b] = exp_(k_exp * vec[BV_X, b])  # pow_
         for b in range(nb):
-            k_gas = k_ref * vec[BV_X, b]
-            h = htc_scale[b] * nus * k_gas / d_h
+            h = vec[BV_HK, b] * (k_ref * vec[BV_X, b])
             vec[BV_X, b] = h
-            vec[BV_Y, b] = math.sqrt(2.0 * h / fin_kt) * fin_half
-        for b in range(nb):
-            vec[BV_Y, b] = math.tanh(vec[BV_Y, b]) / vec[BV_Y, b]
+            vec[BV_Y, b] = fin_efficiency(math.sqrt(h * two_fin) * fin_half)
         for b in range(nb):
             ha = vec[BV_X, b] * (base_area + vec[BV_Y, b] * fin_area)
-            vec[BV_X, b] = -ha / max(vec[BV_MCG, b], 1e-12)
+            vec[BV_Y, b] = expm1_(-ha * vec[BV_IMCG, b])
         for b in range(nb):
-            vec[BV_X, b] = math.expm1(vec[BV_X, b])
-        for b in range(nb):
+            inv_mcg = vec[BV_IMCG, b]
             mc_gas = vec[BV_MCG, b]
             tg = vec[BV_TGAS, b]
-            g = -mc_gas * vec[BV_X, b] if mc_gas > 0.0 else 0.0
+            g = -mc_gas * vec[BV_Y, b] if mc_gas > 0.0 else 0.0
             tn = (c_hot * hot[s, b] + g * tg - w[BW_QH, s, b]) / (c_hot + g)
             hot_new[s, b] = tn
-            vec[BV_TGAS, b] = tg - g * (tg - tn) / mc_gas if mc_gas > 0.0 else tn
+            vec[BV_TGAS, b] = tg - g * (tg - tn) * inv_mcg if mc_gas > 0.0 else tn
     c_cool = sc[C_COOL]
     for b in range(nb):
         mc_col = m_cool[b] / ch * c_cool
+        inv_mcc = 1.0 / max(mc_col, 1e-12)
         vec[BV_MCC, b] = mc_col
-        vec[BV_GCOL, b] = -mc_col * math.expm1(-cold_ua[b] / max(mc_col, 1e-12)) if mc_col > 0.0 else 0.0
+        vec[BV_IMCC, b] = inv_mcc
+        g_col = -mc_col * expm1_(-cold_ua[b] * inv_mcc) if mc_col > 0.0 else 0.0
+        vec[BV_GCOL, b] = g_col
+        vec[BV_ICC, b] = 1.0 / (c_cold + g_col)
         vec[BV_TCOL, b] = t_cool_in[b]
     for s in range(n_seg - 1, -1, -1):
         for b in range(nb):
             mc_col = vec[BV_MCC, b]
             gc = vec[BV_GCOL, b]
             tcl = vec[BV_TCOL, b]
-            tn = (c_cold * cold[s, b] + gc * tcl + w[BW_QC, s, b]) / (c_cold + gc)
+            tn = (c_cold * cold[s, b] + gc * tcl + w[BW_QC, s, b]) * vec[BV_ICC, b]
             cold_new[s, b] = tn
-            vec[BV_TCOL, b] = tcl + gc * (tn - tcl) / mc_col if mc_col > 0.0 else tn
+            vec[BV_TCOL, b] = tcl + gc * (tn - tcl) * vec[BV_IMCC, b] if mc_col > 0.0 else tn
     for b in range(nb):
         vec[BV_STORED, b] = 0.0
     for s in range(n_seg):
