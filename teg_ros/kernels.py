@@ -33,7 +33,11 @@ import math
 import numpy as np
 from numba import njit
 
-from teg_ros import teg_kernel as TK
+from teg_ros import kernel_cache
+
+kernel_cache.ensure_fresh()  # before any kernel is compiled or loaded from the cache
+
+from teg_ros import teg_kernel as TK  # noqa: E402
 
 FOUR_PI = 4.0 * math.pi
 RPM_PER_RAD_S = 30.0 / math.pi
@@ -832,9 +836,9 @@ def run_kernel(time_s, speed, accel, grade, prescribed, pre, dt,
     a time through the per-variant functions (_run_variants).
 
     numba's on-disk cache of this module holds the teg_kernel code compiled into it and
-    is keyed on this file only: after an edit of teg_kernel.py alone, delete
-    teg_ros/__pycache__/*.nbi (or touch this file), else the fused run keeps the old
-    TEG step while the nodes' teg_step_kernel has the new one."""
+    is keyed on this file only; teg_ros.kernel_cache deletes it when teg_kernel.py
+    changes (else the fused run would keep the old TEG step while the nodes'
+    teg_step_kernel has the new one)."""
     if (osc[O_BYPASS] != 0.0 or osc[O_PUMP_OPT] != 0.0 or tpolys.shape[1] != 3
             or t_col.shape[0] == 1):
         _run_variants(time_s, speed, accel, grade, prescribed, pre, dt, vs, vpt, gears, fl_w, fl_t, cs, cpt, es,
