@@ -657,6 +657,7 @@ class StepNodeBase:
 
         self.node = node
         self.ctx = run_context(node)
+        self.ctx.model  # built now: a bad parameter is an error at start, not at the first step
         self.kinds = message_kinds(self.INPUTS)
         opts = graph_options(node)
         self.pubs = {t: LosslessPublisher(node, t, **opts) for t in self.OUTPUTS}
