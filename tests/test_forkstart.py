@@ -163,3 +163,38 @@ def test_forking_is_refused_once_ros_ran_in_the_process(ros_domain_id):
                          text=True, timeout=60).stdout.splitlines()
     assert out[0] == "None", out
     assert out[1].startswith("Fast DDS threads run in the launcher (dds."), out
+
+
+def test_a_killed_launcher_leaves_no_forked_node_behind(ros_domain_id, tmp_path):
+    """kill -9 of the launcher mid-run: its forked nodes (own sessions, reparented to init)
+    notice the launcher's pid is gone and leave within a few seconds (docs/graph.md)."""
+    from test_graph import _progress_at_least, _wait_for_line, children_of, cmdline, kill_tree, teg_ros_cmd
+
+    csv = cycle_csv(tmp_path / "slow.csv", 60, "cold")
+    proc = subprocess.Popen(teg_ros_cmd("graph", "--cycle", str(csv), "--bag", str(tmp_path / "bag"), "--realtime"),
+                            env=isolated_env(ros_domain_id), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            stdin=subprocess.DEVNULL)
+    try:
+        _wait_for_line(proc, _progress_at_least(20), 60)
+        nodes = [p for p in children_of(proc.pid) if "teg_ros.nodes." in cmdline(p) or "teg_ros.recorder" in cmdline(p)]
+        assert len(nodes) == 8, [cmdline(p) for p in children_of(proc.pid)]
+        proc.kill()
+        proc.wait(timeout=10)
+    except BaseException:
+        kill_tree(proc)
+        raise
+    def running(pid: int) -> bool:
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+        except OSError:
+            return False
+
+    deadline = time.monotonic() + 15
+    alive = nodes
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.1)
+        alive = [p for p in alive if running(p)]
+    for p in alive:  # do not leave them to the next test
+        os.kill(p, signal.SIGKILL)
+    assert not alive, f"{len(alive)} node(s) still running 15 s after the launcher was killed"
