@@ -80,8 +80,8 @@ def _add_graph_options(p, defaults: bool) -> None:
     p.add_argument("--launch", default=None, help="YAML launch file (config/launch/default.yaml); flags win")
     p.add_argument("--startup-timeout", type=float, default=None, help="s for every node to appear (default 30)")
     p.add_argument("--stall-timeout", type=float, default=None, help="s without a step done = failure (default 30)")
-    p.add_argument("--start-method", default=None, choices=("fork", "spawn"),
-                   help="fork the nodes from the launcher (default: their imports done once) or spawn each")
+    p.add_argument("--start-method", default=None,
+                   help="fork (default: the nodes forked from the launcher, their imports done once) or spawn")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.add_argument("--keep-logs", action="store_true", help="keep the node logs (their directory is printed)")
     p.add_argument("--write-params", default=None, metavar="FILE",
@@ -131,7 +131,7 @@ def graph_config(args: argparse.Namespace):
     if args.stall_timeout is not None:
         cfg.stall_timeout_s = args.stall_timeout
     if args.start_method is not None:
-        cfg.start_method = args.start_method
+        cfg.start_method = graph.check_start_method(args.start_method, "--start-method")
     cfg.progress = not args.no_progress
     cfg.keep_logs = args.keep_logs
     return cfg

@@ -88,17 +88,17 @@ def fork_node(module: str, argv: Sequence[str], env: Mapping[str, str], log_fd: 
     sys.stderr.flush()
     pid = os.fork()
     if pid == 0:  # the child: never returns
-        _child(module, args, dict(env), log_fd)
+        _child(module, list(argv), " ".join(args), dict(env), log_fd)
     return ForkedProcess(args, pid)
 
 
-def _child(module: str, args: list[str], env: dict[str, str], log_fd: int) -> None:
+def _child(module: str, argv: list[str], title: str, env: dict[str, str], log_fd: int) -> None:
     code = 1
     try:
         import setproctitle
 
         # ps, top and pkill see the node's command, not the launcher's
-        setproctitle.setproctitle(" ".join(args))
+        setproctitle.setproctitle(title)
         os.setsid()  # like start_new_session: a Ctrl-C at the terminal reaches the launcher only
         devnull = os.open(os.devnull, os.O_RDONLY)
         os.dup2(devnull, 0)
@@ -113,7 +113,7 @@ def _child(module: str, args: list[str], env: dict[str, str], log_fd: int) -> No
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
         os.environ.clear()
         os.environ.update(env)
-        sys.argv = [module, *args[3:]]
+        sys.argv = [module, *argv]
         result = importlib.import_module(module).main()
         code = result if isinstance(result, int) else 0
     except SystemExit as exc:

@@ -230,16 +230,21 @@ def prepare(cfg: GraphConfig) -> Prepared:
     return Prepared(cfg, cycle.name, scenario, run.n_steps, bag, params)
 
 
-def node_command(spec: NodeSpec, params_file: Path, bag: Path) -> list[str]:
-    cmd = list(spec.command) if spec.command else [sys.executable, "-m", NODE_MODULES[spec.name]]
-    cmd += ["--ros-args", "-r", f"__node:={spec.name}", "--params-file", str(params_file)]
+def node_ros_args(spec: NodeSpec, params_file: Path, bag: Path) -> list[str]:
+    """The arguments a node gets after its program (a forked node gets the same)."""
+    args = ["--ros-args", "-r", f"__node:={spec.name}", "--params-file", str(params_file)]
     if spec.name not in ("player", "recorder"):  # the player is the clock; the recorder reads no time
-        cmd += ["-p", "use_sim_time:=true"]
+        args += ["-p", "use_sim_time:=true"]
     if spec.name == "recorder":
-        cmd += ["-p", f"bag:={bag}"]
+        args += ["-p", f"bag:={bag}"]
     for key, value in spec.parameters.items():
-        cmd += ["-p", f"{key}:={value}"]
-    return cmd
+        args += ["-p", f"{key}:={value}"]
+    return args
+
+
+def node_command(spec: NodeSpec, params_file: Path, bag: Path) -> list[str]:
+    program = list(spec.command) if spec.command else [sys.executable, "-m", NODE_MODULES[spec.name]]
+    return program + node_ros_args(spec, params_file, bag)
 
 
 class Progress:
@@ -538,11 +543,12 @@ def run_graph(cfg: GraphConfig, prepared: Prepared | None = None) -> GraphResult
             if not spec.start:
                 continue
             logs[name] = open(log_dir / f"{name}.log", "w")
-            command = node_command(spec, params_file, prep.bag)
             if name in forked:
-                procs[name] = forkstart.fork_node(NODE_MODULES[name], command[3:], env, logs[name].fileno())
+                procs[name] = forkstart.fork_node(NODE_MODULES[name], node_ros_args(spec, params_file, prep.bag),
+                                                  env, logs[name].fileno())
             else:
-                procs[name] = subprocess.Popen(command, env=env, stdin=subprocess.DEVNULL, stdout=logs[name],
+                procs[name] = subprocess.Popen(node_command(spec, params_file, prep.bag), env=env,
+                                               stdin=subprocess.DEVNULL, stdout=logs[name],
                                                stderr=subprocess.STDOUT, start_new_session=True)
         monitor = _Monitor(env)
         appearance = _Appearance(procs, ready_dir, cfg.appear_grace_s)

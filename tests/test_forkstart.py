@@ -141,6 +141,13 @@ def test_the_launcher_spawns_where_it_cannot_fork(ros_domain_id, tmp_path):
     assert json.loads(proc.stdout) == simulate.simulate(str(csv), "S1").summary()
 
 
+def test_a_bad_start_method_on_the_command_line_is_named(capsys):
+    from teg_ros.cli import main
+
+    assert main(["graph", "--cycle", "NEDC", "--start-method", "thread"]) == 2
+    assert "--start-method: is 'thread' (use fork or spawn)" in capsys.readouterr().err
+
+
 def test_a_bad_start_method_in_a_launch_file_is_named(tmp_path):
     from teg_ros.errors import InputError
     from teg_ros.graph import load_launch_file
