@@ -55,6 +55,27 @@ def test_codec_round_trips_with_rclpy(topic):
         assert back == msg
 
 
+@pytest.mark.parametrize("topic", TOPICS)
+def test_decode_reads_rclpy_bytes_with_an_empty_or_any_frame_id(topic):
+    """decode has a one-struct path for the empty frame_id every node sends; with that
+    frame_id, and with any other, it must give the fields rclpy's message has."""
+    codec = codec_for(msg_class(topic))
+    rng = random.Random("decode" + topic)
+    for trial in range(60):
+        values = random_values(codec, rng)
+        if codec.paths[2:3] == [("header", "frame_id")] and trial % 2 == 0:
+            values[2] = ""
+        msg = as_message(codec, values)
+        ns = codec.decode(serialize_message(msg))
+        for path, value in zip(codec.paths, values):
+            got = ns
+            for name in path:
+                got = getattr(got, name)
+            assert got == value, (trial, path)
+    assert (codec._flat is not None) == (topic not in ("/cycle", "/run_info", "/clock")), \
+        "the one-struct path covers the step topics (a string beside the frame_id: the general path)"
+
+
 @pytest.mark.parametrize("topic", ["/cycle", "/engine", "/teg", "/fuel"])
 def test_stamped_encoder_matches_fill(topic):
     """What a node publishes as bytes is what fill() would have put in a message."""

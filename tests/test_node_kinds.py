@@ -40,3 +40,21 @@ def test_message_kinds_are_the_probed_kinds(scenario):
 
 def test_a_topic_outside_the_chain_has_no_kinds():
     assert common.message_kinds(("/cycle", "/fuel")).makers == {}
+
+
+def test_a_view_makes_each_field_as_an_eager_rebuild_would():
+    """Kinds.view makes a field on first read (nodes read a few of many); the value must be
+    the one its maker gives, made once, and a field the message lacks is an AttributeError."""
+    from types import SimpleNamespace
+
+    makers = common.message_kinds(("/teg",)).makers["/teg"]
+    msg = SimpleNamespace(**{f: 100.0 + i for i, f in enumerate(makers)})
+    view = common.message_kinds(("/teg",)).view("/teg", msg)
+    for f, make in makers.items():
+        got = getattr(view, f)
+        want = make(getattr(msg, f))
+        assert type(got) is type(want) and np.array_equal(got, want), f
+        assert getattr(view, f) is got  # made once
+    with pytest.raises(AttributeError, match="no_such_field"):
+        view.no_such_field
+    assert getattr(view, "no_such_field", None) is None

@@ -36,6 +36,7 @@ _PRIMS = {
 }
 _CONVERT = {"d": float, "f": float, "?": bool}
 _STRING = "string"
+_EMPTY_FRAME_ID = b"\x01\x00\x00\x00"  # CDR length of "" (its NUL), at payload offset 8
 
 #: A decoded builtin_interfaces/Time (``.sec``, ``.nanosec`` as on the message).
 Stamp = namedtuple("Stamp", "sec nanosec")
@@ -176,6 +177,8 @@ class Codec(Layout):
         self.paths = [p for p, _ in leaves]
         super().__init__([k for _, k in leaves])
         self._build = self._compile_builder()
+        self._flat = self._flat_decoder()
+        self._build_flat = self._compile_builder(empty_frame_id=True) if self._flat is not None else None
         self._check()
 
     def converters(self):
@@ -187,11 +190,26 @@ class Codec(Layout):
     def decode(self, raw: bytes) -> SimpleNamespace:
         """The message as a namespace: ``.step``, ``.header.stamp.sec``, ... (a nested
         builtin_interfaces/Time is a :data:`Stamp`)."""
+        flat = self._flat
+        if flat is not None and raw[12:16] == _EMPTY_FRAME_ID and raw[:4] == ENCAPSULATION:
+            return self._build_flat(flat.unpack_from(raw, 4))
         return self._build(self.decode_values(raw))
 
-    def _compile_builder(self):
+    def _flat_decoder(self) -> struct.Struct | None:
+        """One struct for the whole payload of a message whose only string is its header's
+        frame_id, for the case that it is empty (what every node sends): its uint32 length
+        is read in place of the string and its NUL skipped. None for other layouts."""
+        if self.paths[:3] != [("header", "stamp", "sec"), ("header", "stamp", "nanosec"), ("header", "frame_id")]:
+            return None
+        if [k for k, _, _ in self.segments] != ["prim", _STRING, "prim"]:
+            return None
+        st, _ = self._struct(2, 13)  # after sec, nanosec, length 1 and the NUL
+        return struct.Struct("<iII" + "x" + st.format[1:])
+
+    def _compile_builder(self, empty_frame_id: bool = False):
         """A function values -> namespace, generated from the tree (field names are ROS
-        identifiers), so decoding builds the objects in one expression."""
+        identifiers), so decoding builds the objects in one expression. With
+        ``empty_frame_id`` the header's frame_id leaf is the literal "" (see _flat_decoder)."""
         counter = iter(range(len(self.codes)))
 
         def expr(tree) -> str:
@@ -203,7 +221,8 @@ class Codec(Layout):
                     else:
                         parts.append(f"{field}={expr(kind[1])}")
                 else:
-                    parts.append(f"{field}=v[{next(counter)}]")
+                    i = next(counter)
+                    parts.append(f"{field}=''" if empty_frame_id and i == 2 else f"{field}=v[{i}]")
             return "NS(" + ", ".join(parts) + ")"
 
         scope = {"NS": SimpleNamespace, "Stamp": Stamp}
@@ -238,6 +257,11 @@ class Codec(Layout):
         if self.decode_values(expected) != values or self.decode_values(got) != values:
             raise CodecUnavailable(f"{self.cls.__name__}: the values do not read back as rclpy's "
                                    f"({got.hex()} vs {expected.hex()})")
+        if self._flat is not None:  # the empty-frame_id path must read rclpy's bytes as the general one
+            values[2] = ""
+            raw = serialize_message(as_message(self, values))
+            if self._build_flat(self._flat.unpack_from(raw, 4)) != self._build(values):
+                raise CodecUnavailable(f"{self.cls.__name__}: the empty-frame_id decoder reads {raw.hex()} otherwise")
 
 
 _CODECS: dict[type, Codec | None] = {}

@@ -27,7 +27,6 @@ import importlib
 import sys
 import time
 from dataclasses import dataclass
-from types import SimpleNamespace
 from typing import TYPE_CHECKING, Any, Callable, Mapping
 
 import numpy as np
@@ -219,9 +218,30 @@ class Kinds:
 
     makers: dict[str, dict[str, Callable[[Any], Any]]]
 
-    def view(self, topic: str, msg) -> SimpleNamespace:
+    def view(self, topic: str, msg) -> "StepView":
         """The step result of ``topic`` as simulate_steps has it, rebuilt from a message."""
-        return SimpleNamespace(**{f: make(getattr(msg, f)) for f, make in self.makers[topic].items()})
+        return StepView(msg, self.makers[topic])
+
+
+class StepView:
+    """A step result rebuilt from a message, field by field as the step function reads it:
+    a node reads 1-6 of a message's 8-19 fields, and making a numpy value is most of the
+    cost of a view. A field is made once, on first read, by its maker; the value is the
+    one an eager rebuild would give."""
+
+    __slots__ = ("_msg", "_makers", "__dict__")
+
+    def __init__(self, msg, makers: dict[str, Callable[[Any], Any]]) -> None:
+        self._msg = msg
+        self._makers = makers
+
+    def __getattr__(self, name: str) -> Any:  # called only for a field not made yet
+        make = self._makers.get(name)
+        if make is None:
+            raise AttributeError(f"{type(self._msg).__name__} view has no field {name!r}")
+        value = make(getattr(self._msg, name))
+        self.__dict__[name] = value
+        return value
 
 
 _CHAIN = ("/engine", "/coolant", "/exhaust", "/teg", "/electrical")

@@ -8,6 +8,7 @@ Its /fuel message of step k is the player's acknowledgement that step k is done.
 from __future__ import annotations
 
 import sys
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -37,9 +38,11 @@ class FuelNode(StepNodeBase):
             self.fuel_base = self.fuel_base + eng.fuel_rate_baseline_kg_s * dt
             self.fuel_teg = self.fuel_teg + rate_teg * dt
             self.distance_m += smp["speed_m_s"] * dt
-        account = {"fuel_rate_baseline_kg_s": eng.fuel_rate_baseline_kg_s, "fuel_rate_teg_kg_s": rate_teg,
-                   "fuel_baseline_kg": self.fuel_base, "fuel_teg_kg": self.fuel_teg,
-                   "fuel_saving_pct": fuel_saving_pct(self.fuel_base, self.fuel_teg), "distance_m": self.distance_m}
+        # attributes, not a dict: the encoder's generated path takes them (a dict takes its loop)
+        account = SimpleNamespace(fuel_rate_baseline_kg_s=eng.fuel_rate_baseline_kg_s, fuel_rate_teg_kg_s=rate_teg,
+                                  fuel_baseline_kg=self.fuel_base, fuel_teg_kg=self.fuel_teg,
+                                  fuel_saving_pct=fuel_saving_pct(self.fuel_base, self.fuel_teg),
+                                  distance_m=self.distance_m)
         return {"/fuel": self.output("/fuel", account, step, cyc.header.stamp)}
 
 
