@@ -86,7 +86,9 @@ class ParameterSet:
                     raise InputError(f"parameter {name}", "is not a parameter of the model", hint)
                 out.params[name] = Param(value, origin=origin)
             else:
-                out.params[name] = Param(_check_like(name, old.value, value), old.unit, old.source, origin)
+                checked = _check_like(name, old.value, value)
+                check_range(name, old.unit, checked, f"was {_plain(old.value)}")
+                out.params[name] = Param(checked, old.unit, old.source, origin)
         return out
 
     def with_arrays(self, values: Mapping[str, Any], origin: str = "variants") -> "ParameterSet":
@@ -97,6 +99,8 @@ class ParameterSet:
             old = self.params.get(name)
             if old is None:
                 raise InputError(f"parameter {name}", "is not a parameter of the model", "see `teg-ros params`")
+            if not isinstance(old.value, list):  # one number per variant (a table's variants are not checked)
+                check_range(name, old.unit, _as_array(value), "a variant's value is outside it: narrow the sweep")
             out.params[name] = Param(value, old.unit, old.source, origin)
         return out
 
@@ -128,10 +132,54 @@ class ParameterSet:
         return {n: p.value for n, p in self.params.items()}
 
 
+def _as_array(value: Any) -> Any:
+    import numpy as np
+
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return value
+
+
 def _plain(value: Any) -> Any:
     if hasattr(value, "tolist"):
         return value.tolist()
     return value
+
+
+# Physical ranges by unit, for single numbers (tables and polynomial coefficients are not
+# checked: a coefficient may be negative). An absolute temperature is above 0 K; a mass,
+# length, area, heat capacity, conductivity, ... cannot be negative (0 is allowed: a pipe
+# segment has no substrate, a variant may drop a mass); an efficiency is a fraction.
+POSITIVE_UNITS = frozenset({"K"})
+NON_NEGATIVE_UNITS = frozenset({"kg", "m", "m^2", "m^3", "kg m^2", "kg/m^3", "J/(kg K)", "J/K", "J/kg", "W/(m K)",
+                                "W/(m^2 K)", "W/K", "S/m", "Pa s", "ohm", "s", "kg/s"})
+
+
+def check_range(name: str, unit: str, value: Any, fix: str = "fix the value in config/ or the override") -> None:
+    """InputError when a single number (or each of a per-variant array) is outside the
+    physical range of its unit (POSITIVE_UNITS, NON_NEGATIVE_UNITS) or, for a
+    dimensionless ``*efficiency``, outside 0..1."""
+    import numpy as np
+
+    if isinstance(value, (bool, str, list, tuple, dict)) or value is None:
+        return
+    try:
+        values = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return
+    if values.size == 0:
+        return
+    if unit in POSITIVE_UNITS:
+        bad, rule = values[~(values > 0)], f"must be above 0 {unit}"
+    elif unit in NON_NEGATIVE_UNITS:
+        bad, rule = values[~(values >= 0)], f"cannot be negative ({unit})"
+    elif unit == "-" and name.rsplit(".", 1)[-1].endswith("efficiency"):
+        bad, rule = values[~((values >= 0) & (values <= 1))], "must be a fraction 0..1"
+    else:
+        return
+    if bad.size:
+        raise InputError(f"parameter {name}", f"{rule}, got {bad.flat[0]:g}", fix)
 
 
 def _check_like(name: str, old: Any, new: Any) -> Any:
@@ -224,6 +272,8 @@ def load_model_parameters(config_dir: Path | None = None, calibrated: bool = Tru
     for fname in MODEL_FILES:
         path = config_dir / fname
         params.update(flatten(read_yaml(path), fname))
+    for name, param in params.items():
+        check_range(name, param.unit, param.value, f"fix it in {param.origin}")
     pset = ParameterSet(params)
     cal_path = config_dir / "calibrated.yaml"
     if calibrated and cal_path.exists():

@@ -230,3 +230,35 @@ def test_the_c_yaml_loader_reads_every_config_file_as_pyyaml_does():
     for f in files:
         text = f.read_text()
         assert yamlio.safe_load(text) == yaml.safe_load(text), f
+
+
+@pytest.mark.parametrize("name, value, match", [
+    ("vehicle.mass_kg", -5.0, r"vehicle.mass_kg: cannot be negative \(kg\), got -5 \(was "),
+    ("integration.dcdc_efficiency", 1.5, r"integration.dcdc_efficiency: must be a fraction 0..1, got 1.5"),
+    ("engine.alternator_efficiency", -0.1, r"must be a fraction 0..1"),
+    ("vehicle.ambient_temp_k", 0.0, r"vehicle.ambient_temp_k: must be above 0 K, got 0"),
+])
+def test_an_override_outside_its_units_range_names_it(s1, name, value, match):
+    with pytest.raises(InputError, match=match):
+        s1.with_values({name: value})
+    s1.with_values({name: s1.float(name)})  # the configured value itself passes
+
+
+def test_zero_is_a_mass_and_a_variant_array_is_checked_too(s1):
+    s1.with_values({"vehicle.mass_kg": 0.0})  # 0 kg is allowed (a pipe has no substrate)
+    s1.with_arrays({"vehicle.mass_kg": [1500.0, 1600.0]})
+    with pytest.raises(InputError, match=r"vehicle.mass_kg: cannot be negative \(kg\), got -1.*narrow the sweep"):
+        s1.with_arrays({"vehicle.mass_kg": [1500.0, -1.0]})
+
+
+def test_a_config_file_value_outside_its_range_names_the_file(tmp_path):
+    import shutil
+
+    shutil.copytree(CONFIG_DIR, tmp_path / "config")
+    path = tmp_path / "config" / "vehicle.yaml"
+    text = path.read_text()
+    data = yaml.safe_load(text)
+    data["vehicle"]["mass_kg"]["value"] = -1520.0
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(InputError, match=r"vehicle.mass_kg: cannot be negative \(kg\), got -1520 \(fix it in vehicle.yaml\)"):
+        load_model_parameters(tmp_path / "config")
