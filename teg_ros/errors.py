@@ -21,3 +21,6 @@ class InputError(TegRosError):
         if fix:
             text += f" ({fix})"
         super().__init__(text)
+
+    def __reduce__(self):  # pickles with its three parts (graph.run_graph_in_child sends it)
+        return (type(self), (self.input_name, self.problem, self.fix))

@@ -54,6 +54,9 @@ class GraphFailure(TegRosError):
         super().__init__(text)
         self.node = node
 
+    def __reduce__(self):  # pickles with its node (run_graph_in_child sends it)
+        return (type(self), (str(self), self.node))
+
 
 @dataclass
 class NodeSpec:
@@ -493,6 +496,76 @@ def _main_thread() -> bool:
     import threading
 
     return threading.current_thread() is threading.main_thread()
+
+
+def run_graph_in_child(cfg: GraphConfig) -> GraphResult:
+    """``run_graph`` in a forked child of this process, for a caller that runs many graphs
+    (``teg-ros study --graph``): the launcher's own ROS node then lives and dies in the
+    child, so this process never starts Fast DDS and every run can fork its nodes (after
+    one in-process run it could not: forkstart.fork_unsafe_reason). The result, or the
+    exception, comes back pickled. Where this process cannot fork, run_graph here."""
+    import pickle
+
+    if forkstart.fork_unsafe_reason() is not None:
+        return run_graph(cfg)
+    read_fd, write_fd = os.pipe()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:  # the child: run, send the outcome, leave without the parent's atexit/finally
+        code = 0
+        try:
+            os.close(read_fd)
+            try:
+                outcome: tuple[str, Any] = ("result", run_graph(cfg))
+            except BaseException as exc:  # noqa: BLE001 - GraphFailure, InputError, Ctrl-C: re-raised in the parent
+                outcome = ("error", exc)
+            try:
+                data = pickle.dumps(outcome)
+                pickle.loads(data)
+            except Exception:  # noqa: BLE001 - an exception that does not pickle: its text
+                data = pickle.dumps(("error", GraphFailure(f"{type(outcome[1]).__name__}: {outcome[1]}")))
+            with os.fdopen(write_fd, "wb") as f:
+                f.write(data)
+        except BaseException:  # noqa: BLE001
+            code = 1
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(code)
+    os.close(write_fd)
+    chunks, interrupted = [], False
+
+    def forward_term(signum, frame):  # a SIGTERM to this process stops the child's graph cleanly
+        os.kill(pid, signal.SIGTERM)
+
+    old_term = signal.signal(signal.SIGTERM, forward_term) if _main_thread() else None
+    with os.fdopen(read_fd, "rb") as f:
+        while True:  # Ctrl-C reaches the child too (same process group): it stops its graph, we wait
+            try:
+                chunk = f.read()
+            except KeyboardInterrupt:
+                interrupted = True
+                continue
+            chunks.append(chunk)
+            break
+    while True:
+        try:
+            _, status = os.waitpid(pid, 0)
+            break
+        except KeyboardInterrupt:
+            interrupted = True
+    if old_term is not None:
+        signal.signal(signal.SIGTERM, old_term)
+    data = b"".join(chunks)
+    if not data:
+        raise GraphFailure(f"the launcher's child (pid {pid}) ended with status {status} and sent no result")
+    kind, value = pickle.loads(data)
+    if kind == "error":
+        raise value
+    if interrupted:
+        raise KeyboardInterrupt
+    return value
 
 
 def run_graph(cfg: GraphConfig, prepared: Prepared | None = None) -> GraphResult:

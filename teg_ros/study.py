@@ -208,7 +208,7 @@ def _run_graph(cycles: list[DriveCycle], args: dict[str, str], starts: dict[str,
             cfg = graph.GraphConfig(cycle=args[cyc.name], scenario=sc, rate_hz=float(rate_hz), effects="all",
                                     start=starts[cyc.name], bag=str(bag), progress=progress)
             log(f"study: [{k}/{n}] graph {cyc.name} {sc} ({starts[cyc.name]} start), bag {bag}")
-            res = graph.run_graph(cfg)
+            res = graph.run_graph_in_child(cfg)  # this process never starts ROS: every run forks its nodes
             report = analyze_bag(res.bag)
             if report.error or report.summary is None or report.series is None or report.run is None:
                 raise graph.GraphFailure(f"study: the bag {res.bag} of {cyc.name} {sc} is not usable: {report.error}")

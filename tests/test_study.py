@@ -186,3 +186,23 @@ def test_report_shows_each_options_gain_against_its_base(study_out, cycles):
     for c in cycles:
         assert rows[(c.stem, "S1B-cap")]["option_gain"]["fuel_saving_gain_pct_points"] <= 0.0
         assert rows[(c.stem, "S1B-bypass")]["option_gain"]["teg_power_out_avg_gain_w"] <= 1e-9
+
+
+def test_every_graph_run_of_a_study_forks_its_nodes(cycles, tmp_path, ros_domain_id):
+    """`teg-ros study --graph` runs each graph in a forked child (graph.run_graph_in_child),
+    so the study's own process never starts ROS and the second run forks its nodes as the
+    first does (run in this process, the second run fell back to spawning them)."""
+    import os
+    import subprocess
+    import sys
+
+    out = tmp_path / "g2"
+    env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    proc = subprocess.run([sys.executable, "-m", "teg_ros.cli", "study", "paper", "--graph", "--rate", str(RATE),
+                           "--profiles", str(cycles[0]), "--scenarios", "S1,S2", "--out", str(out)],
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "not forking" not in proc.stderr, proc.stderr[-3000:]
+    assert (out / "bags" / "slow_S1" / "metadata.yaml").exists() and (out / "bags" / "slow_S2" / "metadata.yaml").exists()
+    rows = list(csv.DictReader(open(next(out.glob("*.csv")))))
+    assert {r["scenario"] for r in rows} == {"S1", "S2"}
