@@ -79,6 +79,9 @@ class GraphConfig:
     bag: str | None = None
     realtime: bool = False
     window: int = 128  # steps in flight: 128 hides the hop latency of a loaded 2-core machine (bench/README.md)
+    # after a wake-up a node waits this long, then takes what is queued: several steps per
+    # wake-up (nodes.common.BATCH_WAIT_PARAM); not in real time, where a step waits for none
+    batch_wait_s: float = 0.008
     nodes: dict[str, NodeSpec] = field(default_factory=lambda: {n: NodeSpec(n) for n in ALL_NODES})
     startup_timeout_s: float = 30.0
     appear_grace_s: float = 2.0  # see _Appearance
@@ -126,14 +129,14 @@ def load_launch_file(path: str | Path, base: GraphConfig | None = None) -> Graph
         raise InputError(f"--launch {path}", "must be a mapping", "see config/launch/default.yaml")
     cfg = dataclasses.replace(base) if base else GraphConfig()
     known = {"cycle", "scenario", "rate_hz", "effects", "start", "set", "bag", "realtime", "window", "nodes",
-             "startup_timeout_s", "stall_timeout_s", "appear_grace_s", "start_method"}
+             "startup_timeout_s", "stall_timeout_s", "appear_grace_s", "start_method", "batch_wait_s"}
     bad = sorted(set(data) - known)
     if bad:
         raise InputError(f"--launch {path}", f"has unknown key(s) {', '.join(bad)}", f"known: {', '.join(sorted(known))}")
     for key in ("cycle", "scenario", "effects", "bag", "start"):
         if key in data and data[key] is not None:
             setattr(cfg, key, str(data[key]))
-    for key in ("rate_hz", "startup_timeout_s", "stall_timeout_s", "appear_grace_s"):
+    for key in ("rate_hz", "startup_timeout_s", "stall_timeout_s", "appear_grace_s", "batch_wait_s"):
         if key in data:
             setattr(cfg, key, float(data[key]))
     if "start_method" in data:
@@ -219,6 +222,8 @@ def prepare(cfg: GraphConfig) -> Prepared:
     run = simulate.run_steps(cycle, cfg.rate_hz, cfg.start)
     if cfg.window < 1:
         raise InputError(f"window {cfg.window}", "must be at least 1", "")
+    if not 0.0 <= cfg.batch_wait_s <= 0.1:
+        raise InputError(f"batch_wait_s {cfg.batch_wait_s:g}", "must be 0..0.1 s", "0 takes every message at once")
     scenario = str(pset.get("scenario.name", cfg.scenario))
     bag = Path(cfg.bag) if cfg.bag else default_bag(cycle.name, scenario)
     if bag.exists():
@@ -226,7 +231,8 @@ def prepare(cfg: GraphConfig) -> Prepared:
     cycle_arg = str(Path(cfg.cycle).resolve()) if Path(cfg.cycle).is_file() else cfg.cycle
     params = ros_parameters(pset, {"cycle": cycle_arg, "scenario": scenario, "rate_hz": float(cfg.rate_hz),
                                    "effects": effects_text(effects), "start": cfg.start, "window": int(cfg.window),
-                                   "realtime": bool(cfg.realtime)})
+                                   "realtime": bool(cfg.realtime),
+                                   "batch_wait_s": 0.0 if cfg.realtime else float(cfg.batch_wait_s)})
     from teg_ros.nodes.common import RunContext, warm_up
 
     warm_up(RunContext(cycle, cfg.cycle, scenario, cfg.rate_hz, effects, cfg.effects, pset, run, model))

@@ -98,3 +98,44 @@ def test_a_publisher_that_waits_for_no_reader_can_wait_for_the_known_ones(probe_
             pub.wait_for_known_readers({"sim_clock_node", "recorder"}, timeout_s=0.5)
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+def test_a_batch_wait_takes_the_messages_of_many_wake_ups_in_one(isolated_ros_env):
+    """batch_wait_s (the graph's nodes: GraphConfig.batch_wait_s): after a wake-up the node
+    waits, then takes everything queued; 40 probes sent 2.5 ms apart (~0.1 s) reach a node
+    that waits 50 ms in a few wake-ups, every one of them, in order."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+    from std_msgs.msg import UInt64
+
+    from teg_ros.ros_env import qos_lossless
+
+    count = 40
+    proc = subprocess.Popen([sys.executable, str(HELPER), "--count", str(count), "--batch-wait", "0.05"],
+                            env=isolated_ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        assert json.loads(proc.stdout.readline()) == {"ready": True}
+        ctx = Context()
+        rclpy.init(context=ctx, domain_id=int(isolated_ros_env["ROS_DOMAIN_ID"]),
+                   signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            node = rclpy.create_node("probe_source", context=ctx)
+            pub = node.create_publisher(UInt64, "/probe", qos_lossless())
+            deadline = time.monotonic() + 20.0
+            while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
+                time.sleep(0.01)
+            time.sleep(0.5)  # the reader's side of the match settles too
+            for k in range(count):
+                pub.publish(UInt64(data=k))
+                time.sleep(0.0025)
+            out, _ = proc.communicate(timeout=20)
+        finally:
+            rclpy.try_shutdown(context=ctx)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+    lines = [json.loads(x) for x in out.splitlines() if x.startswith("{")]
+    assert [x["data"] for x in lines[:-1]] == list(range(count)), out
+    assert lines[-1]["wakes"] <= 8, out  # one per message without the wait (~40 on an idle machine)

@@ -809,7 +809,7 @@ def _sim_clock_subscriptions(nodes) -> list:
     return out
 
 
-def spin_lean(nodes, context=None, max_wait_s: float = 0.5, after_wake=()) -> None:
+def spin_lean(nodes, context=None, max_wait_s: float = 0.5, after_wake=(), batch_wait_s: float = 0.0) -> None:
     """Spin ``nodes`` as rclpy's SingleThreadedExecutor does -- one thread, one callback at
     a time, per node its ready timers, then subscriptions, guard conditions and services
     -- but at a fraction of its cost per wake-up, which is what bounds the graph's rate.
@@ -825,7 +825,10 @@ def spin_lean(nodes, context=None, max_wait_s: float = 0.5, after_wake=()) -> No
     subscription (use_sim_time) is not in the wait set: a /clock alone wakes no one (it
     costs a wake-up per node per step); each wake-up first takes the newest /clock that has
     arrived (depth 1, as rclpy's time source keeps it), so the node's ROS time is that of
-    the player's latest step when it computes. It returns never; it raises
+    the player's latest step when it computes. ``batch_wait_s`` > 0: after each wake-up,
+    wait that long before taking, so that one wake-up takes the messages of several steps
+    (a wake-up, its thread switches and the Fast DDS receive path cost more than the step
+    itself: BATCH_WAIT_PARAM). It returns never; it raises
     ExternalShutdownException when the context is shut down (SIGTERM, rclpy.shutdown) and
     lets KeyboardInterrupt (SIGINT) and a callback's exception through, as spin() does."""
     from rclpy.executors import ExternalShutdownException
@@ -881,6 +884,8 @@ def spin_lean(nodes, context=None, max_wait_s: float = 0.5, after_wake=()) -> No
             for h in service_handles:
                 wait_set.add_service(h)
             wait_set.wait(max_wait_ns)
+            if batch_wait_s:
+                time.sleep(batch_wait_s)
             if not context.ok():
                 raise ExternalShutdownException()
             # the simulated time first: the newest /clock that has arrived (depth 1)
@@ -930,6 +935,21 @@ def spin_lean(nodes, context=None, max_wait_s: float = 0.5, after_wake=()) -> No
             pass
 
 
+#: The node parameter: seconds a node waits after a wake-up before it takes what is queued
+#: (0, the default of a node run on its own: take at once). The launcher sets
+#: GraphConfig.batch_wait_s (0 in real time). On the 2-core machine 8 ms took the graph's
+#: CPU per step from ~3.1 to ~2.4 ms (docs/graph.md, Speed); the latency it adds, a few
+#: ms per hop, is far inside the player's window of steps in flight.
+BATCH_WAIT_PARAM = "batch_wait_s"
+
+
+def batch_wait(node) -> float:
+    value = float(declare(node, BATCH_WAIT_PARAM, 0.0))
+    if not 0.0 <= value <= 0.1:
+        raise GraphError(f"parameter {BATCH_WAIT_PARAM} = {value:g}: must be 0..0.1 s (0: take at once)")
+    return value
+
+
 def _spin(nodes, name: str, logic=None) -> None:
     import os
 
@@ -946,8 +966,10 @@ def _spin(nodes, name: str, logic=None) -> None:
             logic.deferred = True  # its callbacks only store; after_wake does the work
             hooks.append(logic.after_wake)
 
+        batch_wait_s = batch_wait(nodes[0])
+
         def spin() -> None:
-            spin_lean(nodes, after_wake=hooks)
+            spin_lean(nodes, after_wake=hooks, batch_wait_s=batch_wait_s)
     out = os.environ.get(PROFILE_DIR_ENV)
     if not out:
         spin()
