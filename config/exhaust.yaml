@@ -1,6 +1,7 @@
 # Dynamic exhaust model (paper Eq. 5-10). The exhaust line from the cylinders to the TEG
-# is a chain of lumped segments (manifold, catalysts, pipes); each is one Eq. 7-10 lump
-# with its own wall temperature. The TEG position of a scenario selects the chain.
+# is a chain of lumped segments (manifold, catalysts, pipes); a pipe is one Eq. 7-10 lump
+# with its own wall temperature, a catalyst two (substrate and can, below). The TEG
+# position of a scenario selects the chain.
 exhaust:
   gas_specific_heat_j_kg_k: {value: 1150.0, unit: J/(kg K), source: "stoichiometric gasoline exhaust (N2, CO2, H2O) at 600-1000 K, 1100-1200 J/(kg K) (Heywood 1988 Fig. 4-10 / JANAF tables)"}
   gas_constant_j_kg_k: {value: 288.0, unit: J/(kg K), source: "stoichiometric gasoline combustion products, molar mass 28.9 g/mol (Heywood 1988 sec. 4.2)"}
@@ -27,7 +28,13 @@ exhaust:
   outer_convection_per_speed_w_m2_k_per_m_s: {value: 1.5, unit: W s/(m^3 K), source: "forced cross-flow over a 50 mm pipe under the car (Hilpert correlation, underbody air speed ~0.3-0.5 of vehicle speed): ~25 W/(m^2 K) at 10 m/s"}
   view_factor_emissivity: {value: 0.5, unit: "-", source: "F_v eps: oxidised stainless steel eps 0.6-0.85, partly shielded by heat shields and the underbody (view factor ~0.6-0.8)"}
   engine_conduction_w_m2_k: {value: 20.0, unit: W/(m^2 K), source: "h_cd.e: conduction from the manifold flange into the cylinder head, referred to the manifold area (Guzzella & Onder 2010 sec. 2.8 lumped model); manifold segment only"}
-  support_mat_conductance_w_m2_k: {value: 30.0, unit: W/(m^2 K), source: "k/t of the catalyst support mat between brick and can: intumescent/ceramic-fibre mat, k 0.1-0.2 W/(m K) at 500-800 C (3M Interam mat data), 4-6 mm after canning; in series with the can's outer convection and radiation (catalyst segments only)"}
+  # A catalyst is two thermal nodes, the substrate/shell split of catalyst thermal models
+  # (Koltsakis & Stamatelos 1997, Prog. Energy Combust. Sci. 23, 1-39, sec. 4; Guzzella &
+  # Onder 2010 sec. 2.8): the gas exchanges heat with the substrate (brick) only; the can
+  # (can, cones, heat shield: wall_mass_kg) is coupled to the brick through the support mat
+  # and loses heat by Eq. 10 over its exposed outer area. The mat's conductance is what
+  # delays the can: ~1000 J/K over ~2 W/K is a time constant of ~500 s.
+  support_mat_conductance_w_m2_k: {value: 30.0, unit: W/(m^2 K), source: "k/t of the catalyst support mat between brick and can: intumescent/ceramic-fibre mat, k 0.1-0.2 W/(m K) at 500-800 C (3M Interam mat data), 4-6 mm after canning; over the brick's lateral area (support_mat_area_m2), between the substrate and can nodes (catalyst segments only)"}
   wall_specific_heat_j_kg_k: {value: 500.0, unit: J/(kg K), source: "stainless steel 1.4512/1.4301 at 300-800 K, 480-570 J/(kg K)"}
   substrate_specific_heat_j_kg_k: {value: 1000.0, unit: J/(kg K), source: "cordierite catalyst substrate at 300-800 K, 850-1100 J/(kg K) (Corning data)"}
   # Segments of the line, from the exhaust valves downstream. Geometry of a typical 2.0 L
@@ -48,10 +55,11 @@ exhaust:
       exposed_fraction: {value: 0.35, unit: "-", source: "close-coupled catalyst under the manifold heat shield (assumed, as the manifold)"}
       length_m: {value: 0.30, unit: m, source: "CCC can with cones"}
       diameter_m: {value: 0.050, unit: m, source: "inlet pipe 50 mm"}
-      wall_mass_kg: {value: 1.2, unit: kg, source: "stainless can and cones"}
+      wall_mass_kg: {value: 1.2, unit: kg, source: "stainless can and cones (the can node of the catalyst)"}
       substrate_mass_kg: {value: 0.45, unit: kg, source: "0.9 L cordierite 600/4 substrate, bulk density ~0.5 kg/L"}
       substrate_area_m2: {value: 2.5, unit: m^2, source: "geometric surface area ~2.8 m^2/L of a 600 cpsi substrate x 0.9 L"}
       substrate_channel_diameter_m: {value: 0.00096, unit: m, source: "600 cpsi / 4 mil channel hydraulic diameter ~0.96 mm"}
+      support_mat_area_m2: {value: 0.036, unit: m^2, source: "lateral area of the 0.9 L brick, which the mat covers: ~100 mm diameter (the 110 mm can less 2 x 5 mm of mat) x 115 mm long, pi x 0.10 x 0.115"}
       outer_area_m2: {value: 0.09, unit: m^2, source: "can of ~110 mm diameter x 0.25 m plus cones"}
       inner_area_m2: {value: 0.05, unit: m^2, source: "cones and pipe ends exposed to the gas"}
       runners: {value: 1, unit: "-", source: "single flow path"}
@@ -71,10 +79,11 @@ exhaust:
       exposed_fraction: {value: 0.5, unit: "-", source: "underfloor TWC behind its underbody heat shield: about half its surface exposed (assumed)"}
       length_m: {value: 0.40, unit: m, source: "underfloor TWC can with cones"}
       diameter_m: {value: 0.050, unit: m, source: "inlet pipe 50 mm"}
-      wall_mass_kg: {value: 2.0, unit: kg, source: "stainless can, cones, heat shield"}
+      wall_mass_kg: {value: 2.0, unit: kg, source: "stainless can, cones, heat shield (the can node of the catalyst)"}
       substrate_mass_kg: {value: 0.75, unit: kg, source: "1.5 L cordierite 400/4 substrate, bulk density ~0.5 kg/L"}
       substrate_area_m2: {value: 3.4, unit: m^2, source: "geometric surface area ~2.3 m^2/L of a 400 cpsi substrate x 1.5 L"}
       substrate_channel_diameter_m: {value: 0.0011, unit: m, source: "400 cpsi / 4 mil channel hydraulic diameter ~1.1 mm"}
+      support_mat_area_m2: {value: 0.062, unit: m^2, source: "lateral area of the 1.5 L oval brick, which the mat covers: ~130 x 80 mm (perimeter ~0.34 m, section 82 cm^2) x 0.18 m long"}
       outer_area_m2: {value: 0.14, unit: m^2, source: "oval can ~0.13 m x 0.3 m plus cones"}
       inner_area_m2: {value: 0.05, unit: m^2, source: "cones and pipe ends exposed to the gas"}
       runners: {value: 1, unit: "-", source: "single flow path"}

@@ -10,10 +10,17 @@ Eq. 9  Q_i: heat the gas gives the wall. Read as m c (T_in - T_out), the heat Eq
 Eq. 10 Q_e = A [h_cv (T_wal - T_amb) + h_cd (T_wal - T_eng) + F eps sigma (T_wal^4 - T_amb^4)]
 
 The line is a chain of such segments (manifold, catalysts, pipes) ending at the TEG; the
-scenario's position picks the chain. Wall temperatures are the state; the wall ODE is
-stepped implicitly in the convective terms (stable at any step length) with radiation
-linearised about the previous wall temperature, and the gas-side heat is computed from
-the same new wall temperature, so every segment's energy balance closes exactly.
+scenario's position picks the chain. A pipe is one node, its wall. A catalyst is two
+nodes (the substrate/shell split of catalyst thermal models: Koltsakis & Stamatelos 1997,
+Prog. Energy Combust. Sci. 23, 1-39; Guzzella & Onder 2010 sec. 2.8): the gas exchanges
+heat with the substrate only (Eq. 7 with the substrate as T_wal), the substrate with the
+can (can, cones, heat shield) through the support mat, and the can with the surroundings
+by Eq. 10. The node temperatures are the state: first the gas-side node of every segment
+(pipe wall or substrate), then the can of every catalyst. The node ODEs are stepped
+implicitly in the convective and conductive terms (stable at any step length; a
+catalyst's two nodes are solved together) with radiation linearised about the previous
+outer temperature, and the gas-side heat is computed from the same new temperatures, so
+every segment's energy balance closes exactly.
 """
 
 from __future__ import annotations
@@ -29,6 +36,8 @@ from teg_ros.params import ParameterSet
 STEFAN_BOLTZMANN = 5.670374419e-8  # W/(m^2 K^4), CODATA 2018
 SEGMENT_FIELDS = ("length_m", "diameter_m", "wall_mass_kg", "substrate_mass_kg", "substrate_area_m2",
                   "outer_area_m2", "inner_area_m2", "runners", "engine_contact", "exposed_fraction")
+# fields of a catalyst segment only (substrate_area_m2 > 0)
+CATALYST_FIELDS = ("substrate_channel_diameter_m", "support_mat_area_m2")
 
 
 @dataclass(frozen=True)
@@ -52,10 +61,12 @@ class ExhaustParams:
     h_per_speed: float
     f_eps: float
     h_engine: float
-    h_mat: float
     # per segment arrays (n_seg,)
     diameter_m: np.ndarray
-    heat_capacity_j_k: np.ndarray
+    gas_node_heat_capacity_j_k: np.ndarray  # the node the gas meets: pipe wall, or substrate
+    can_heat_capacity_j_k: np.ndarray       # a catalyst's can, cones and shield (0 for a pipe)
+    mat_conductance_w_k: np.ndarray         # substrate -> can through the support mat (0 for a pipe)
+    can_node: np.ndarray                    # state column of a catalyst's can node, -1 for a pipe
     substrate_area_m2: np.ndarray
     substrate_channel_m: np.ndarray
     outer_area_m2: np.ndarray
@@ -72,16 +83,27 @@ class ExhaustParams:
             raise InputError(f"parameter teg.position={position!r}", "is not a known TEG position",
                              f"use one of {', '.join(known)} or add it to config/exhaust.yaml")
         names = tuple(str(s) for s in p[key])
-        seg = {f: [] for f in SEGMENT_FIELDS}
-        channel = []
+        seg = {f: [] for f in SEGMENT_FIELDS + CATALYST_FIELDS}
         for name in names:
             base = f"exhaust.segments.{name}."
             for f in SEGMENT_FIELDS:
                 seg[f].append(p.float(base + f))
-            channel.append(p.float(base + "substrate_channel_diameter_m") if base + "substrate_channel_diameter_m" in p else 1.0)
+            catalyst = seg["substrate_area_m2"][-1] > 0.0
+            for f in CATALYST_FIELDS:
+                if catalyst and base + f not in p:
+                    raise InputError(f"exhaust segment {name!r}", f"is a catalyst (substrate_area_m2 > 0) without {f}",
+                                     f"add exhaust.segments.{name}.{f} to config/exhaust.yaml")
+                # 1.0 keeps a pipe's unused channel diameter away from a division by 0
+                seg[f].append(p.float(base + f) if catalyst else (1.0 if f == "substrate_channel_diameter_m" else 0.0))
+            if catalyst and not seg["support_mat_area_m2"][-1] > 0.0:
+                raise InputError(f"exhaust.segments.{name}.support_mat_area_m2", "must be > 0 for a catalyst",
+                                 "give the substrate's lateral area, which the support mat covers")
         a = {f: np.asarray(v, dtype=float) for f, v in seg.items()}
         c_wall = p.float("exhaust.wall_specific_heat_j_kg_k")
         c_sub = p.float("exhaust.substrate_specific_heat_j_kg_k")
+        catalyst = a["substrate_area_m2"] > 0.0
+        # a catalyst's can node follows the gas-side nodes of all segments, in line order
+        can_node = np.where(catalyst, len(names) + np.cumsum(catalyst) - 1, -1).astype(np.int64)
         return cls(
             position=position, segment_names=names,
             air_fuel_ratio=p.float("engine.air_fuel_ratio"),
@@ -101,11 +123,14 @@ class ExhaustParams:
             h_per_speed=p.float("exhaust.outer_convection_per_speed_w_m2_k_per_m_s"),
             f_eps=p.float("exhaust.view_factor_emissivity"),
             h_engine=p.float("exhaust.engine_conduction_w_m2_k"),
-            h_mat=p.float("exhaust.support_mat_conductance_w_m2_k"),
             diameter_m=a["diameter_m"],
-            heat_capacity_j_k=a["wall_mass_kg"] * c_wall + a["substrate_mass_kg"] * c_sub,
+            gas_node_heat_capacity_j_k=np.where(catalyst, a["substrate_mass_kg"] * c_sub, a["wall_mass_kg"] * c_wall),
+            can_heat_capacity_j_k=np.where(catalyst, a["wall_mass_kg"] * c_wall, 0.0),
+            # the mat lies between the brick's lateral surface and the can, shielded or not
+            mat_conductance_w_k=p.float("exhaust.support_mat_conductance_w_m2_k") * a["support_mat_area_m2"],
+            can_node=can_node,
             substrate_area_m2=a["substrate_area_m2"],
-            substrate_channel_m=np.asarray(channel, dtype=float),
+            substrate_channel_m=a["substrate_channel_diameter_m"],
             outer_area_m2=a["outer_area_m2"] * a["exposed_fraction"],  # heat shields cover the rest
             inner_area_m2=a["inner_area_m2"],
             runners=a["runners"],
@@ -116,6 +141,16 @@ class ExhaustParams:
     def n_segments(self) -> int:
         return len(self.segment_names)
 
+    @property
+    def n_nodes(self) -> int:
+        """State size: a node per segment (pipe wall or substrate), plus a can per catalyst."""
+        return self.n_segments + int(np.count_nonzero(self.can_node >= 0))
+
+    @property
+    def heat_capacity_j_k(self) -> np.ndarray:
+        """(n_nodes,) heat capacity of every state node, in state order."""
+        return np.concatenate([self.gas_node_heat_capacity_j_k, self.can_heat_capacity_j_k[self.can_node >= 0]])
+
     @functools.cached_property
     def kernel_pack(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(scalars, per-variant table, segment table (rows, n_seg)) for teg_ros.kernels."""
@@ -125,12 +160,14 @@ class ExhaustParams:
                            (KN.E_MU_REF, self.mu_ref), (KN.E_K_REF, self.k_ref), (KN.E_T_REF, self.t_ref_k),
                            (KN.E_MU_EXP, self.mu_exp), (KN.E_K_EXP, self.k_exp), (KN.E_T_MAX, self.t_cly_max_k),
                            (KN.E_NU_CAT, self.catalyst_nusselt), (KN.E_H_STILL, self.h_still),
-                           (KN.E_H_SPEED, self.h_per_speed), (KN.E_F_EPS, self.f_eps), (KN.E_H_ENG, self.h_engine),
-                           (KN.E_H_MAT, self.h_mat)):
+                           (KN.E_H_SPEED, self.h_per_speed), (KN.E_F_EPS, self.f_eps), (KN.E_H_ENG, self.h_engine)):
             sc[idx] = value
         seg = np.zeros((KN.N_SEG_ROWS, self.n_segments))
         seg[KN.SEG_D] = self.diameter_m
-        seg[KN.SEG_CAP] = self.heat_capacity_j_k
+        seg[KN.SEG_CAP] = self.gas_node_heat_capacity_j_k
+        seg[KN.SEG_CAN] = self.can_node
+        seg[KN.SEG_CAN_CAP] = self.can_heat_capacity_j_k
+        seg[KN.SEG_MAT] = self.mat_conductance_w_k
         seg[KN.SEG_SUB_AREA] = self.substrate_area_m2
         seg[KN.SEG_CHANNEL] = self.substrate_channel_m
         seg[KN.SEG_OUTER] = self.outer_area_m2
@@ -146,13 +183,14 @@ class ExhaustStep:
     cylinder_out_temp_k: np.ndarray
     teg_inlet_temp_k: np.ndarray
     pipe_wall_temp_k: np.ndarray       # wall of the last segment, the one before the TEG
-    wall_temps_k: np.ndarray           # new state (..., n_segments)
+    wall_temps_k: np.ndarray           # new state (..., n_nodes): gas-side nodes, then the cans
     heat_to_walls_w: np.ndarray        # gas -> walls, all segments
     heat_to_surroundings_w: np.ndarray  # walls -> ambient and engine
 
 
 def initial_wall_temps(e: ExhaustParams, temp_k, n_variants: int) -> np.ndarray:
-    return np.full((n_variants, e.n_segments), 0.0) + np.asarray(temp_k, dtype=float).reshape(-1, 1)
+    """(n_variants, n_nodes): every node of the line at temp_k."""
+    return np.full((n_variants, e.n_nodes), 0.0) + np.asarray(temp_k, dtype=float).reshape(-1, 1)
 
 
 def gas_conductance_w_k(e: ExhaustParams, i: int, m_dot, t_gas_k):
@@ -182,30 +220,40 @@ def exhaust_step(e: ExhaustParams, wall_temps_k, fuel_rate_kg_s, vehicle_speed_m
     mc = m_dot * e.cp_j_kg_k
     t_gas = t_cly
     new_walls = []
+    new_cans = []  # in line order, as the state's can columns
     q_in_total = 0.0
     q_out_total = 0.0
     for i in range(e.n_segments):
         t_old = wall_temps_k[..., i]
-        c_dt = e.heat_capacity_j_k[i] / dt_s
+        c_dt = e.gas_node_heat_capacity_j_k[i] / dt_s
         g = gas_conductance_w_k(e, i, m_dot, t_gas)
         a_out = e.outer_area_m2[i]
         g_amb = h_out * a_out
         g_eng = e.h_engine * e.inner_area_m2[i] * e.engine_contact[i]
-        g_rad = e.f_eps * STEFAN_BOLTZMANN * a_out * t_old ** 3  # radiation linearised about t_old
+        j = int(e.can_node[i])
+        t_skin_old = t_old if j < 0 else wall_temps_k[..., j]  # the node that meets the air
+        g_rad = e.f_eps * STEFAN_BOLTZMANN * a_out * t_skin_old ** 3  # radiation linearised about it
         # convection and radiation act together on the outer skin: (g_amb + g_rad) (T - t_mix)
         g_skin = g_amb + g_rad
         t_mix = (g_amb * t_amb + e.f_eps * STEFAN_BOLTZMANN * a_out * t_amb ** 4) / g_skin
-        if e.substrate_area_m2[i] > 0.0:  # a catalyst brick loses heat through its support mat
-            g_mat = e.h_mat * a_out
-            g_ext = g_skin * g_mat / (g_skin + g_mat)
-        else:
-            g_ext = g_skin
-        t_new = (c_dt * t_old + g * t_gas + g_ext * t_mix + g_eng * t_eng) / (c_dt + g + g_ext + g_eng)
+        if j < 0:  # a pipe: one wall between the gas and the surroundings
+            t_new = (c_dt * t_old + g * t_gas + g_skin * t_mix + g_eng * t_eng) / (c_dt + g + g_skin + g_eng)
+            q_out = g_skin * (t_new - t_mix) + g_eng * (t_new - t_eng)
+        else:  # a catalyst: substrate and can, implicit together (the can eliminated)
+            cc_dt = e.can_heat_capacity_j_k[i] / dt_s
+            g_mat = e.mat_conductance_w_k[i]
+            d_can = cc_dt + g_mat + g_skin + g_eng
+            n_can = cc_dt * t_skin_old + g_skin * t_mix + g_eng * t_eng
+            t_new = ((c_dt * t_old + g * t_gas + g_mat * n_can / d_can)
+                     / (c_dt + g + g_mat * (cc_dt + g_skin + g_eng) / d_can))
+            t_can = (n_can + g_mat * t_new) / d_can
+            q_out = g_skin * (t_can - t_mix) + g_eng * (t_can - t_eng)
+            new_cans.append(t_can)
         q_in = g * (t_gas - t_new)
-        q_out = g_ext * (t_new - t_mix) + g_eng * (t_new - t_eng)
         t_gas = np.where(mc > 0.0, t_gas - q_in / np.maximum(mc, 1e-300), t_new)
         new_walls.append(t_new)
         q_in_total = q_in_total + q_in
         q_out_total = q_out_total + q_out
-    walls = np.stack(np.broadcast_arrays(*new_walls), axis=-1)
-    return ExhaustStep(m_dot, t_cly, t_gas, walls[..., -1], walls, q_in_total, q_out_total)
+    walls = np.stack(np.broadcast_arrays(*new_walls, *new_cans), axis=-1)
+    last = e.n_segments - 1
+    return ExhaustStep(m_dot, t_cly, t_gas, walls[..., last], walls, q_in_total, q_out_total)

@@ -62,12 +62,16 @@ N_CS = 10
 N_CP = 3
 # -- exhaust
 (E_AFR, E_CP, E_PR, E_MU_REF, E_K_REF, E_T_REF, E_MU_EXP, E_K_EXP, E_T_MAX, E_NU_CAT, E_H_STILL, E_H_SPEED,
- E_F_EPS, E_H_ENG, E_H_MAT) = range(15)
-N_ES = 15
+ E_F_EPS, E_H_ENG) = range(14)
+N_ES = 14
 (EP_K0, EP_K1, EP_PULS) = range(3)
 N_EP = 3
-(SEG_D, SEG_CAP, SEG_SUB_AREA, SEG_CHANNEL, SEG_OUTER, SEG_INNER, SEG_RUNNERS, SEG_CONTACT) = range(8)
-N_SEG_ROWS = 8
+# SEG_CAP: the gas-side node (pipe wall or substrate); SEG_CAN: the state column of a
+# catalyst's can node (-1: a pipe, one node); SEG_CAN_CAP, SEG_MAT: the can's heat
+# capacity and its support-mat conductance to the substrate (exhaust.ExhaustParams)
+(SEG_D, SEG_CAP, SEG_SUB_AREA, SEG_CHANNEL, SEG_OUTER, SEG_INNER, SEG_RUNNERS, SEG_CONTACT, SEG_CAN, SEG_CAN_CAP,
+ SEG_MAT) = range(11)
+N_SEG_ROWS = 11
 # -- TEG per-variant fields (its scalars are teg_kernel's)
 (TP_HTC, TP_DARCY, TP_COLD_UA) = range(3)
 N_TP = 3
@@ -360,8 +364,9 @@ def gas_conductance(es, ep, seg, i, m_dot, t_gas, pr_04):
 
 @njit(cache=True, error_model="numpy")
 def exhaust(es, ep, seg, walls, walls_new, fuel_rate_kg_s, speed, t_eng, t_amb, dt):
-    """exhaust.exhaust_step for one variant; writes the new wall temperatures into
-    walls_new (may be walls itself) and returns (m_dot, t_cly, t_gas_out, q_in, q_out)."""
+    """exhaust.exhaust_step for one variant; writes the new node temperatures (n_nodes:
+    the segments' gas-side nodes, then the catalysts' cans) into walls_new (may be walls
+    itself) and returns (m_dot, t_cly, t_gas_out, q_in, q_out)."""
     m_dot = (1.0 + es[E_AFR]) * fuel_rate_kg_s
     t_cly = min(ep[EP_K0] + ep[EP_K1] * m_dot, es[E_T_MAX])
     h_out = es[E_H_STILL] + es[E_H_SPEED] * speed
@@ -379,17 +384,25 @@ def exhaust(es, ep, seg, walls, walls_new, fuel_rate_kg_s, speed, t_eng, t_amb, 
         a_out = seg[SEG_OUTER, i]
         g_amb = h_out * a_out
         g_eng = es[E_H_ENG] * seg[SEG_INNER, i] * seg[SEG_CONTACT, i]
-        g_rad = f_eps * STEFAN_BOLTZMANN * a_out * t_old ** 3.0
+        j = int(seg[SEG_CAN, i])
+        t_skin_old = t_old if j < 0 else walls[j]
+        g_rad = f_eps * STEFAN_BOLTZMANN * a_out * t_skin_old ** 3.0
         g_skin = g_amb + g_rad
         t_mix = (g_amb * t_amb + f_eps * STEFAN_BOLTZMANN * a_out * t_amb_4) / g_skin
-        if seg[SEG_SUB_AREA, i] > 0.0:
-            g_mat = es[E_H_MAT] * a_out
-            g_ext = g_skin * g_mat / (g_skin + g_mat)
+        if j < 0:
+            t_new = (c_dt * t_old + g * t_gas + g_skin * t_mix + g_eng * t_eng) / (c_dt + g + g_skin + g_eng)
+            q_out = g_skin * (t_new - t_mix) + g_eng * (t_new - t_eng)
         else:
-            g_ext = g_skin
-        t_new = (c_dt * t_old + g * t_gas + g_ext * t_mix + g_eng * t_eng) / (c_dt + g + g_ext + g_eng)
+            cc_dt = seg[SEG_CAN_CAP, i] / dt
+            g_mat = seg[SEG_MAT, i]
+            d_can = cc_dt + g_mat + g_skin + g_eng
+            n_can = cc_dt * t_skin_old + g_skin * t_mix + g_eng * t_eng
+            t_new = ((c_dt * t_old + g * t_gas + g_mat * n_can / d_can)
+                     / (c_dt + g + g_mat * (cc_dt + g_skin + g_eng) / d_can))
+            t_can = (n_can + g_mat * t_new) / d_can
+            q_out = g_skin * (t_can - t_mix) + g_eng * (t_can - t_eng)
+            walls_new[j] = t_can
         q_in = g * (t_gas - t_new)
-        q_out = g_ext * (t_new - t_mix) + g_eng * (t_new - t_eng)
         t_gas = t_gas - q_in / max(mc, 1e-300) if mc > 0.0 else t_new
         walls_new[i] = t_new
         q_in_total = q_in_total + q_in
@@ -400,7 +413,7 @@ def exhaust(es, ep, seg, walls, walls_new, fuel_rate_kg_s, speed, t_eng, t_amb, 
 @njit(cache=True, error_model="numpy")
 def exhaust_block(nb, es, ep, seg, walls, fuel, speed, t_eng, t_amb_4, pr_04, t_amb, dt, res, x):
     """exhaust() for variants 0..nb-1 of a block, variant index innermost: walls
-    (n_seg, B) advanced in place; fuel, t_eng (B,); ep (N_EP, B) the per-variant
+    (n_nodes, B) advanced in place; fuel, t_eng (B,); ep (N_EP, B) the per-variant
     parameters; pr_04 = es[E_PR] ** 0.4 and t_amb_4 = t_amb ** 4.0 as exhaust() computes
     them. res (3, B) receives m_dot, t_cly, t_gas_out; x (8, B) is scratch. The same
     operations per variant as exhaust() (its heat totals, unused by the run, left out);
@@ -417,7 +430,6 @@ def exhaust_block(nb, es, ep, seg, walls, fuel, speed, t_eng, t_amb_4, pr_04, t_
     k_exp = es[E_K_EXP]
     nu_cat = es[E_NU_CAT]
     h_eng = es[E_H_ENG]
-    h_mat = es[E_H_MAT]
     for b in range(nb):
         m_dot = afr1 * fuel[b]
         res[0, b] = m_dot
@@ -434,6 +446,10 @@ def exhaust_block(nb, es, ep, seg, walls, fuel, speed, t_eng, t_amb_4, pr_04, t_
         a_out = seg[SEG_OUTER, i]
         g_amb = h_out * a_out
         g_eng = h_eng * inner * seg[SEG_CONTACT, i]
+        j = int(seg[SEG_CAN, i])
+        skin = i if j < 0 else j  # the node that meets the air
+        cc_dt = seg[SEG_CAN_CAP, i] / dt
+        g_mat = seg[SEG_MAT, i]
         for b in range(nb):
             x[0, b] = res[2, b] / t_ref
         for b in range(nb):
@@ -441,7 +457,7 @@ def exhaust_block(nb, es, ep, seg, walls, fuel, speed, t_eng, t_amb_4, pr_04, t_
         for b in range(nb):
             x[2, b] = x[0, b] ** k_exp
         for b in range(nb):
-            x[5, b] = walls[i, b] ** 3.0
+            x[5, b] = walls[skin, b] ** 3.0
         for b in range(nb):
             mu = mu_ref * x[1, b]
             x[1, b] = 4.0 * (res[0, b] / runners) / (math.pi * d * mu)
@@ -467,12 +483,14 @@ def exhaust_block(nb, es, ep, seg, walls, fuel, speed, t_eng, t_amb_4, pr_04, t_
             g_rad = f_eps * STEFAN_BOLTZMANN * a_out * x[5, b]
             g_skin = g_amb + g_rad
             t_mix = (g_amb * t_amb + f_eps * STEFAN_BOLTZMANN * a_out * t_amb_4) / g_skin
-            if sub > 0.0:
-                g_mat = h_mat * a_out
-                g_ext = g_skin * g_mat / (g_skin + g_mat)
+            if j < 0:
+                t_new = (c_dt * t_old + g * t_gas + g_skin * t_mix + g_eng * t_eng[b]) / (c_dt + g + g_skin + g_eng)
             else:
-                g_ext = g_skin
-            t_new = (c_dt * t_old + g * t_gas + g_ext * t_mix + g_eng * t_eng[b]) / (c_dt + g + g_ext + g_eng)
+                d_can = cc_dt + g_mat + g_skin + g_eng
+                n_can = cc_dt * walls[j, b] + g_skin * t_mix + g_eng * t_eng[b]
+                t_new = ((c_dt * t_old + g * t_gas + g_mat * n_can / d_can)
+                         / (c_dt + g + g_mat * (cc_dt + g_skin + g_eng) / d_can))
+                walls[j, b] = (n_can + g_mat * t_new) / d_can
             q_in = g * (t_gas - t_new)
             res[2, b] = t_gas - q_in / max(mc, 1e-300) if mc > 0.0 else t_new
             walls[i, b] = t_new
@@ -823,7 +841,7 @@ def run_kernel(time_s, speed, accel, grade, prescribed, pre, dt,
                isc, ipt, flags, osc,
                walls, t_col, hot, cold, current,
                out, v0):
-    """Step every variant over the run. State arrays (walls (V, n_seg_exh), t_col (V,),
+    """Step every variant over the run. State arrays (walls (V, n_nodes_exh), t_col (V,),
     hot, cold (V, n_seg_teg), current (V,)) are advanced in place; out (N_REC, n_steps,
     >= v0 + V) receives the recorded series in RECORDED order, variant v in column v0 + v
     (a chunk of a batch writes its columns of the batch's table: no concatenation).
@@ -912,7 +930,7 @@ def _run_variants(time_s, speed, accel, grade, prescribed, pre, dt,
             out[10, k, o] = m_dot
             out[11, k, o] = t_cly
             out[12, k, o] = t_gas
-            out[13, k, o] = walls[v, walls.shape[1] - 1]
+            out[13, k, o] = walls[v, seg.shape[1] - 1]  # the last segment's wall (cans follow)
             out[14, k, o] = c_new
             out[15, k, o] = c_in
             out[16, k, o] = c_m
@@ -962,7 +980,8 @@ def _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt,
     n_steps = speed.shape[0]
     n_var = t_col.shape[0]
     n_seg = hot.shape[1]
-    n_wall = walls.shape[1]
+    n_wall = walls.shape[1]  # exhaust nodes: segments, then catalyst cans
+    n_last = seg.shape[1] - 1  # the last segment's wall, recorded as the pipe wall
     B = min(block, n_var)
     # per-variant (B,) vectors
     f = np.empty((32, B))
@@ -1063,7 +1082,7 @@ def _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt,
                     exh[0, b] = exh[0, 0]
                     exh[1, b] = exh[1, 0]
                     exh[2, b] = exh[2, 0]
-                    walls_b[n_wall - 1, b] = walls_b[n_wall - 1, 0]
+                    walls_b[n_last, b] = walls_b[n_last, 0]
             TK.teg_block(nb, hot_a, cold_a, f[3], exh[0], exh[2], f[22], f[21], dt, f[0], f[1], f[2], tsc, tpolys,
                          tout, hot_b, cold_b, work, vec)
             hot_a, hot_b = hot_b, hot_a
@@ -1106,7 +1125,7 @@ def _run_blocks(time_s, speed, accel, grade, prescribed, pre, dt,
                 _rec_row(out, 3 + j, k, o0, nb, f, 13 + j)  # omega .. full_load_exceeded
             for j in range(3):
                 _rec_row(out, 10 + j, k, o0, nb, exh, j)  # m_dot, t_cly, t_gas
-            _rec_row(out, 13, k, o0, nb, walls_b, n_wall - 1)
+            _rec_row(out, 13, k, o0, nb, walls_b, n_last)
             for j in range(3):
                 _rec_row(out, 14 + j, k, o0, nb, f, 20 + j)  # coolant
             for j in range(12):

@@ -82,7 +82,8 @@ def initial_state(model: Model, n_variants: int) -> State:
 # Each calls the compiled scalar step of teg_ros.kernels through a batched kernel of one
 # step: the very functions run_kernel (simulate_steps) inlines, so a node and the
 # in-process solver give the same floats. Results are (n_variants,) float64 arrays
-# (gear int64, fuel_cut and full_load_exceeded bool), wall temperatures (n_variants, n_seg).
+# (gear int64, fuel_cut and full_load_exceeded bool), exhaust node temperatures (n_variants,
+# n_nodes: every segment's gas-side node, then every catalyst's can).
 
 def _n_variants(*sizes: int) -> int:
     n = max(sizes)
@@ -141,6 +142,10 @@ def exhaust_step(model: Model, walls_k, engine: vehicle_model.EngineStep, coolan
                  speed_m_s: float, dt_s: float) -> exhaust_model.ExhaustStep:
     es, ept, seg = model.exhaust.kernel_pack
     walls = KN.f64(walls_k)
+    if walls.ndim != 2 or walls.shape[1] != model.exhaust.n_nodes:
+        # the kernel indexes the nodes unchecked: a wrong state shape must not reach it
+        raise InputError("exhaust state", f"has shape {walls.shape}, the line {model.exhaust.n_nodes} nodes",
+                         "start from simulate.initial_state (a catalyst has two nodes: substrate and can)")
     n_w = walls.shape[0]
     fuel, t_eng = engine.fuel_rate_baseline_kg_s, coolant.engine_coolant_temp_k
     n = _n_variants(n_w, np.size(fuel), np.size(t_eng), ept.shape[0])
@@ -148,7 +153,8 @@ def exhaust_step(model: Model, walls_k, engine: vehicle_model.EngineStep, coolan
         walls = KN.f64(np.broadcast_to(walls, (n, walls.shape[1])))
     out, new = KN.exhaust_kernel(es, ept, seg, walls, _vec(fuel, n), float(speed_m_s), _vec(t_eng, n),
                                  float(model.ambient_temp_k), float(dt_s))
-    return exhaust_model.ExhaustStep(out[0], out[1], out[2], new[:, -1].copy(), new, out[3], out[4])
+    last = model.exhaust.n_segments - 1  # the last segment's wall (the catalysts' cans follow it)
+    return exhaust_model.ExhaustStep(out[0], out[1], out[2], new[:, last].copy(), new, out[3], out[4])
 
 
 def teg_step(model: Model, state: teg_model.TegState, exhaust: exhaust_model.ExhaustStep,
@@ -311,7 +317,7 @@ def simulate_steps(model: Model, run: RunSteps, effects: frozenset[str], n_varia
         if table.shape[0] not in (1, nv):
             raise InputError("variants", f"{what} parameters hold {table.shape[0]} variants, the run {nv}",
                              "give every per-variant parameter n_variants values")
-    walls = np.array(np.broadcast_to(state.exhaust_walls_k, (nv, model.exhaust.n_segments)), dtype=np.float64)
+    walls = np.array(np.broadcast_to(state.exhaust_walls_k, (nv, model.exhaust.n_nodes)), dtype=np.float64)
     t_col = np.array(_vec(state.coolant_k, nv))
     hot = np.array(np.broadcast_to(state.teg.hot_k, (nv, model.teg.n_seg)), dtype=np.float64)
     cold = np.array(np.broadcast_to(state.teg.cold_k, (nv, model.teg.n_seg)), dtype=np.float64)

@@ -35,7 +35,7 @@ def _kernel_args(model: simulate.Model, run: simulate.RunSteps, effects, n: int)
     cs, cpt = model.coolant.kernel_pack
     es, ept, seg = model.exhaust.kernel_pack
     isc, ipt = model.integration.kernel_pack
-    walls = np.array(np.broadcast_to(state.exhaust_walls_k, (n, model.exhaust.n_segments)), dtype=np.float64)
+    walls = np.array(np.broadcast_to(state.exhaust_walls_k, (n, model.exhaust.n_nodes)), dtype=np.float64)
     t_col = np.array(np.broadcast_to(state.coolant_k, (n,)), dtype=np.float64)
     hot = np.array(np.broadcast_to(state.teg.hot_k, (n, model.teg.n_seg)), dtype=np.float64)
     cold = np.array(np.broadcast_to(state.teg.cold_k, (n, model.teg.n_seg)), dtype=np.float64)
@@ -132,7 +132,7 @@ def test_option_path_chunks_write_their_columns(run):
         _assert_bits(one[name][:, n - 1], alone[name][:, 0], name)
 
 
-@pytest.mark.parametrize("what", ["walls", "t_col", "signed_zero", "none"])
+@pytest.mark.parametrize("what", ["walls", "can", "t_col", "signed_zero", "none"])
 def test_block_path_shares_coolant_and_exhaust_only_for_the_same_state(model, run, what):
     """With shared vehicle, coolant and exhaust tables the block path computes the coolant
     and exhaust once per block, only when every variant starts from the same state bit
@@ -141,6 +141,9 @@ def test_block_path_shares_coolant_and_exhaust_only_for_the_same_state(model, ru
     ref = _kernel_args(model, short, ALL, N)
     if what == "walls":
         ref[-5][N - 1, 1] += 7.0
+    elif what == "can":  # the close-coupled catalyst's can node, the last state column
+        assert model.exhaust.can_node[1] == model.exhaust.n_nodes - 1
+        ref[-5][N - 1, -1] += 7.0
     elif what == "t_col":
         ref[-4][3] += 2.0
     elif what == "signed_zero":  # 0.0 and -0.0 compare equal but are not the same state
@@ -155,6 +158,6 @@ def test_block_path_shares_coolant_and_exhaust_only_for_the_same_state(model, ru
         _assert_bits(out_blk[j], out_ref[j], name)
     for a, b, w in zip(blk[-5:], ref[-5:], ("walls", "t_col", "hot", "cold", "current")):
         _assert_bits(a, b, "final state " + w)
-    if what in ("walls", "t_col"):
+    if what in ("walls", "can", "t_col"):
         t = out_blk[KN.RECORDED.index("exhaust.pipe_wall_temp_k")]
         assert len(np.unique(t[-1])) > 1  # that variant's trajectory really is its own

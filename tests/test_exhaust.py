@@ -49,11 +49,15 @@ def _f(x) -> float:
 
 
 def _heat_capacities(p, e: ExhaustParams) -> np.ndarray:
-    """m_wal c_wal (+ substrate) of each segment, from the config by hand."""
+    """Heat capacity of every state node, from the config by hand: a pipe's wall; a
+    catalyst's substrate, and after all segments the cans (can, cones, shield)."""
     c_w = p["exhaust.wall_specific_heat_j_kg_k"]
     c_s = p["exhaust.substrate_specific_heat_j_kg_k"]
-    return np.array([p[f"exhaust.segments.{s}.wall_mass_kg"] * c_w + p[f"exhaust.segments.{s}.substrate_mass_kg"] * c_s
-                     for s in e.segment_names])
+    seg = [f"exhaust.segments.{s}." for s in e.segment_names]
+    cat = [p[s + "substrate_area_m2"] > 0.0 for s in seg]
+    gas_side = [p[s + "substrate_mass_kg"] * c_s if c else p[s + "wall_mass_kg"] * c_w for s, c in zip(seg, cat)]
+    cans = [p[s + "wall_mass_kg"] * c_w for s, c in zip(seg, cat) if c]
+    return np.array(gas_side + cans)
 
 
 def _steady(e, fuel, speed, dt=60.0, n=300):
@@ -173,11 +177,12 @@ def test_energy_balance_at_every_step_of_the_nedc(scenario, nedc_engine):
 
 
 def test_zero_flow_delivers_the_wall_temperature(ex1):
-    walls = np.array([[700.0, 650.0, 540.0]])
+    walls = np.array([[700.0, 650.0, 540.0, 600.0]])  # manifold, CCC substrate, front pipe, CCC can
+    assert walls.shape[1] == ex1.n_nodes
     r = exhaust_step(ex1, walls, 0.0, 0.0, T_ENG, T_AMB, 1.0)
     assert _f(r.mass_flow_kg_s) == 0.0
     assert _f(r.heat_to_walls_w) == 0.0
-    assert _f(r.teg_inlet_temp_k) == _f(r.pipe_wall_temp_k) == float(r.wall_temps_k[0, -1])
+    assert _f(r.teg_inlet_temp_k) == _f(r.pipe_wall_temp_k) == float(r.wall_temps_k[0, ex1.n_segments - 1])
     assert np.all(r.wall_temps_k < walls)  # the walls only cool
     assert np.all(r.wall_temps_k > T_AMB)
 
@@ -187,6 +192,85 @@ def test_gas_cools_along_the_line_and_walls_stay_below_it(ex1):
     t_cly = _f(r.cylinder_out_temp_k)
     assert T_AMB < _f(r.teg_inlet_temp_k) < t_cly
     assert np.all(r.wall_temps_k < t_cly) and np.all(r.wall_temps_k > T_AMB)
+
+
+# ------------------------------------------------------------------ two-node catalyst
+
+
+def test_catalyst_state_is_substrate_then_can(s1, ex1):
+    """A catalyst is two nodes (substrate, can); a pipe one. The cans follow the segments."""
+    assert ex1.segment_names == ("manifold", "close_coupled_catalyst", "front_pipe")
+    assert list(ex1.can_node) == [-1, 3, -1] and ex1.n_nodes == 4
+    e2 = ExhaustParams.from_parameters(scenario_parameters("S2"))
+    assert list(e2.can_node) == [-1, 5, -1, 6, -1] and e2.n_nodes == 7
+    base = "exhaust.segments.close_coupled_catalyst."
+    assert ex1.mat_conductance_w_k[1] == pytest.approx(
+        s1["exhaust.support_mat_conductance_w_m2_k"] * s1[base + "support_mat_area_m2"], rel=1e-15)
+
+
+def test_catalyst_without_a_support_mat_area_is_an_input_error(s1):
+    from teg_ros.errors import InputError
+
+    base = "exhaust.segments.front_pipe."  # a pipe made a catalyst
+    p = s1.with_values({base + "substrate_area_m2": 1.0})
+    with pytest.raises(InputError, match="substrate_channel_diameter_m"):
+        ExhaustParams.from_parameters(p)
+    p = p.with_values({base + "substrate_channel_diameter_m": 0.001}, strict=False)
+    with pytest.raises(InputError, match="support_mat_area_m2"):
+        ExhaustParams.from_parameters(p)
+    with pytest.raises(InputError, match="support_mat_area_m2"):
+        ExhaustParams.from_parameters(p.with_values({base + "support_mat_area_m2": 0.0}, strict=False))
+
+
+def test_steady_catalyst_loses_through_the_mat_what_its_can_loses_by_eq10(s1, ex1):
+    """At steady state the heat through the support mat (substrate -> can) is the can's
+    Eq. 10 loss over its exposed area, and the can lies between ambient and substrate."""
+    speed = 20.0
+    r, _ = _steady(ex1, 1.0e-3, speed)
+    base = "exhaust.segments.close_coupled_catalyst."
+    t_sub = float(r.wall_temps_k[0, 1])
+    t_can = float(r.wall_temps_k[0, ex1.can_node[1]])
+    assert T_AMB < t_can < t_sub
+    a_out = s1[base + "outer_area_m2"] * s1[base + "exposed_fraction"]
+    h_cv = s1["exhaust.outer_convection_still_w_m2_k"] + s1["exhaust.outer_convection_per_speed_w_m2_k_per_m_s"] * speed
+    q_e = a_out * (h_cv * (t_can - T_AMB)
+                   + s1["exhaust.view_factor_emissivity"] * STEFAN_BOLTZMANN * (t_can ** 4 - T_AMB ** 4))
+    q_mat = s1["exhaust.support_mat_conductance_w_m2_k"] * s1[base + "support_mat_area_m2"] * (t_sub - t_can)
+    assert q_mat == pytest.approx(q_e, rel=1e-9)
+    assert q_mat > 1.0  # a real loss, not a vanishing one
+
+
+def test_the_can_lags_the_substrate(ex1):
+    """From cold, the gas heats the substrate within tens of seconds; the can, behind the
+    mat, follows with a time constant of minutes (C_can / (g_mat + g_skin))."""
+    speed, dt = 20.0, 1.0
+    r_ss, _ = _steady(ex1, 1.0e-3, speed)
+    walls = initial_wall_temps(ex1, T_AMB, 1)
+    for _ in range(60):
+        walls = exhaust_step(ex1, walls, 1.0e-3, speed, T_ENG, T_AMB, dt).wall_temps_k
+    rise = (walls[0] - T_AMB) / (r_ss.wall_temps_k[0] - T_AMB)
+    sub, can = rise[1], rise[ex1.can_node[1]]
+    assert sub > 0.6 and can < 0.3 * sub
+
+
+def test_a_massless_can_gives_the_series_conductance_of_mat_and_skin(s1):
+    """With no heat capacity in the can the two nodes reduce to one: the substrate loses
+    heat through the mat in series with the skin (convection + linearised radiation)."""
+    p = s1.with_values({"exhaust.segments.close_coupled_catalyst.wall_mass_kg": 0.0})
+    e = ExhaustParams.from_parameters(p)
+    walls = np.array([[650.0, 700.0, 600.0, 500.0]])
+    speed, dt = 15.0, 0.5
+    r = exhaust_step(e, walls, 0.0, speed, T_ENG, T_AMB, dt)  # no flow: the substrate only cools
+    t_can_old = walls[0, 3]
+    a_out = e.outer_area_m2[1]
+    g_amb = (e.h_still + e.h_per_speed * speed) * a_out
+    g_rad = e.f_eps * STEFAN_BOLTZMANN * a_out * t_can_old ** 3
+    g_skin = g_amb + g_rad
+    t_mix = (g_amb * T_AMB + e.f_eps * STEFAN_BOLTZMANN * a_out * T_AMB ** 4) / g_skin
+    g_ext = g_skin * e.mat_conductance_w_k[1] / (g_skin + e.mat_conductance_w_k[1])
+    c_dt = e.gas_node_heat_capacity_j_k[1] / dt
+    expected = (c_dt * 700.0 + g_ext * t_mix) / (c_dt + g_ext)
+    assert float(r.wall_temps_k[0, 1]) == pytest.approx(expected, rel=1e-12)
 
 
 # ------------------------------------------------------------------ monotonicity
@@ -217,8 +301,9 @@ def test_downstream_position_is_colder_at_steady_state():
     r1, _ = _steady(e1, fuel, speed)
     r2, _ = _steady(e2, fuel, speed)
     assert np.all(r2.teg_inlet_temp_k < r1.teg_inlet_temp_k)
-    # the common upstream segments reach the same temperatures
-    np.testing.assert_allclose(r2.wall_temps_k[:, : e1.n_segments], r1.wall_temps_k, rtol=1e-7)
+    # the common upstream segments reach the same temperatures, the close-coupled can too
+    np.testing.assert_allclose(r2.wall_temps_k[:, : e1.n_segments], r1.wall_temps_k[:, : e1.n_segments], rtol=1e-7)
+    np.testing.assert_allclose(r2.wall_temps_k[:, e2.can_node[1]], r1.wall_temps_k[:, e1.can_node[1]], rtol=1e-7)
 
 
 def test_more_flow_gives_a_hotter_teg_inlet_at_steady_state(ex1):
@@ -236,13 +321,21 @@ def test_implicit_step_is_stable_at_long_steps_and_keeps_its_fixed_point(ex1):
     # the steady state does not depend on the step: one short step from it stays there
     r1 = exhaust_step(ex1, r10.wall_temps_k, 1.5e-3, 30.0, T_ENG, T_AMB, 0.1)
     np.testing.assert_allclose(r1.wall_temps_k, r10.wall_temps_k, rtol=1e-10)
-    # and cooling from it at idle is monotone as well
+    # and cooling from it at idle is monotone as well on the gas side; the can first warms
+    # (standstill: less convection, the substrate still hotter), then cools, without
+    # oscillating, and never passes its substrate
+    n_seg, can = ex1.n_segments, ex1.can_node[1]
     walls = r10.wall_temps_k
     prev = walls.copy()
+    can_hist = [walls[0, can]]
     for _ in range(200):
         walls = exhaust_step(ex1, walls, 0.15e-3, 0.0, T_ENG, T_AMB, 10.0).wall_temps_k
-        assert np.all(walls <= prev + 1e-9)
+        assert np.all(walls[:, :n_seg] <= prev[:, :n_seg] + 1e-9)
+        assert walls[0, can] < walls[0, 1]
         prev = walls
+        can_hist.append(walls[0, can])
+    signs = np.sign(np.diff(can_hist))
+    assert signs[0] > 0 and np.count_nonzero(np.diff(signs[signs != 0])) <= 1
 
 
 def test_variants_are_independent(ex1):

@@ -185,7 +185,7 @@ def test_step_functions_give_n_variant_arrays_and_one_kernel_signature():
     assert eng.gear.dtype == np.int64 and eng.fuel_cut.dtype == np.bool_ and eng.engine_speed_rad_s.shape == (1,)
     col = simulate.coolant_step(model, state.coolant_k, eng, 1.0)
     exh = simulate.exhaust_step(model, state.exhaust_walls_k, eng, col, smp["speed_m_s"], 1.0)
-    assert exh.wall_temps_k.shape == (1, model.exhaust.n_segments) and exh.pipe_wall_temp_k.shape == (1,)
+    assert exh.wall_temps_k.shape == (1, model.exhaust.n_nodes) and exh.pipe_wall_temp_k.shape == (1,)
     before = len(teg_kernel.teg_step_kernel.signatures)
     # a read-only input (a broadcast view) must not compile another signature
     ro = np.broadcast_to(np.asarray(exh.mass_flow_kg_s), (1,))

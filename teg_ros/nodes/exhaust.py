@@ -1,8 +1,10 @@
 """Exhaust node (dynamic exhaust line, Eq. 5-10): /engine + /coolant -> /exhaust.
 
-The state is the wall temperature of every segment of the line. The vehicle speed (outer
-convection) of step k is read from the node's own copy of the cycle (parameters cycle and
-rate_hz), the very float the player publishes for that step.
+The state, kept in the node (only the last pipe wall is published), is the temperature of
+every node of the line: each segment's wall or substrate, then each catalyst's can
+(exhaust.py). The vehicle speed (outer convection) of step k is read from the node's own
+copy of the cycle (parameters cycle and rate_hz), the very float the player publishes for
+that step.
 """
 
 from __future__ import annotations
