@@ -35,17 +35,25 @@ class Report:
     run_info: Any = None
 
 
+def _added_since_bags(name: str, origin: str) -> bool:
+    """Parameters that bags recorded before them lack: the options of config/options.yaml
+    (every option off, as those runs were) and the support-mat area of the two-node
+    catalyst (2026-12-18). The summary of a bag sums its recorded series and recomputes no
+    exhaust, so today's value of the latter only completes the parameter set."""
+    return origin == "options.yaml" or name.endswith(".support_mat_area_m2")
+
+
 def recorded_parameters(text: str) -> ParameterSet:
-    """The parameter set of a bag's /run_info. A bag recorded before config/options.yaml
-    existed lacks its names: they take their defaults (every option off, as that run was)."""
+    """The parameter set of a bag's /run_info. A bag recorded before a parameter of
+    _added_since_bags existed lacks it: it takes today's value, marked as not in the bag."""
     pset = ParameterSet.from_yaml(text)
     from teg_ros.params import load_model_parameters
 
     defaults = load_model_parameters()
     absent = {n: defaults.params[n] for n in defaults.names() if n not in pset and
-              defaults.params[n].origin == "options.yaml"}
+              _added_since_bags(n, defaults.params[n].origin)}
     if absent:
-        pset = ParameterSet({**pset.params, **{n: type(p)(p.value, p.unit, p.source, "options.yaml (not in the bag)")
+        pset = ParameterSet({**pset.params, **{n: type(p)(p.value, p.unit, p.source, f"{p.origin} (not in the bag)")
                                                for n, p in absent.items()}})
     return pset
 
