@@ -29,10 +29,10 @@ exhaust:
   view_factor_emissivity: {value: 0.5, unit: "-", source: "F_v eps: oxidised stainless steel eps 0.6-0.85, partly shielded by heat shields and the underbody (view factor ~0.6-0.8)"}
   engine_conduction_w_m2_k: {value: 20.0, unit: W/(m^2 K), source: "h_cd.e: conduction from the manifold flange into the cylinder head, referred to the manifold area (Guzzella & Onder 2010 sec. 2.8 lumped model); manifold segment only"}
   # A catalyst is two thermal nodes, the substrate/shell split of catalyst thermal models
-  # (Koltsakis & Stamatelos 1997, Prog. Energy Combust. Sci. 23, 1-39, sec. 4; Guzzella &
-  # Onder 2010 sec. 2.8): the gas exchanges heat with the substrate (brick) only; the can
-  # (can, cones, heat shield: wall_mass_kg) is coupled to the brick through the support mat
-  # and loses heat by Eq. 10 over its exposed outer area. The mat's conductance is what
+  # (Koltsakis & Stamatelos 1997, Prog. Energy Combust. Sci. 23, 1-39; Guzzella & Onder
+  # 2010, the catalytic converter's thermal model): the gas exchanges heat with the
+  # substrate (brick) only; the can (can, cones, heat shield: wall_mass_kg) is coupled to
+  # the brick through the support mat and loses heat by Eq. 10 over its exposed outer area. The mat's conductance is what
   # delays the can: ~1000 J/K over ~2 W/K is a time constant of ~500 s.
   support_mat_conductance_w_m2_k: {value: 30.0, unit: W/(m^2 K), source: "k/t of the catalyst support mat between brick and can: intumescent/ceramic-fibre mat, k 0.1-0.2 W/(m K) at 500-800 C (3M Interam mat data), 4-6 mm after canning; over the brick's lateral area (support_mat_area_m2), between the substrate and can nodes (catalyst segments only)"}
   wall_specific_heat_j_kg_k: {value: 500.0, unit: J/(kg K), source: "stainless steel 1.4512/1.4301 at 300-800 K, 480-570 J/(kg K)"}

@@ -12,7 +12,7 @@ Eq. 10 Q_e = A [h_cv (T_wal - T_amb) + h_cd (T_wal - T_eng) + F eps sigma (T_wal
 The line is a chain of such segments (manifold, catalysts, pipes) ending at the TEG; the
 scenario's position picks the chain. A pipe is one node, its wall. A catalyst is two
 nodes (the substrate/shell split of catalyst thermal models: Koltsakis & Stamatelos 1997,
-Prog. Energy Combust. Sci. 23, 1-39; Guzzella & Onder 2010 sec. 2.8): the gas exchanges
+Prog. Energy Combust. Sci. 23, 1-39; Guzzella & Onder 2010): the gas exchanges
 heat with the substrate only (Eq. 7 with the substrate as T_wal), the substrate with the
 can (can, cones, heat shield) through the support mat, and the can with the surroundings
 by Eq. 10. The node temperatures are the state: first the gas-side node of every segment
