@@ -321,21 +321,25 @@ def test_implicit_step_is_stable_at_long_steps_and_keeps_its_fixed_point(ex1):
     # the steady state does not depend on the step: one short step from it stays there
     r1 = exhaust_step(ex1, r10.wall_temps_k, 1.5e-3, 30.0, T_ENG, T_AMB, 0.1)
     np.testing.assert_allclose(r1.wall_temps_k, r10.wall_temps_k, rtol=1e-10)
-    # and cooling from it at idle is monotone as well on the gas side; the can first warms
-    # (standstill: less convection, the substrate still hotter), then cools, without
-    # oscillating, and never passes its substrate
-    n_seg, can = ex1.n_segments, ex1.can_node[1]
+    # and from it at idle (less flow, no air stream) the nodes settle without oscillating:
+    # a catalyst is two coupled nodes (a sum of two decays), so a node may turn once (the
+    # can warms at standstill while its substrate is hotter, then cools; the substrate may
+    # undershoot by what the can gives back), never more; the pipes cool monotonically,
+    # and no can ever passes its substrate
+    can = ex1.can_node[1]
     walls = r10.wall_temps_k
-    prev = walls.copy()
-    can_hist = [walls[0, can]]
+    hist = [walls[0].copy()]
     for _ in range(200):
         walls = exhaust_step(ex1, walls, 0.15e-3, 0.0, T_ENG, T_AMB, 10.0).wall_temps_k
-        assert np.all(walls[:, :n_seg] <= prev[:, :n_seg] + 1e-9)
         assert walls[0, can] < walls[0, 1]
-        prev = walls
-        can_hist.append(walls[0, can])
-    signs = np.sign(np.diff(can_hist))
-    assert signs[0] > 0 and np.count_nonzero(np.diff(signs[signs != 0])) <= 1
+        hist.append(walls[0].copy())
+    d = np.diff(np.array(hist), axis=0)
+    for node in range(ex1.n_nodes):
+        signs = np.sign(d[np.abs(d[:, node]) > 1e-9, node])
+        assert np.count_nonzero(np.diff(signs)) <= 1, f"node {node} oscillates at dt = 10 s"
+    pipes = [i for i in range(ex1.n_segments) if ex1.can_node[i] < 0]
+    assert np.all(d[:, pipes] <= 1e-9)
+    assert d[0, can] > 0.0  # the can warms first: standstill convection is weaker
 
 
 def test_variants_are_independent(ex1):
