@@ -2,28 +2,34 @@
 # fits the calibrated constants (listed below with their bounds) to these and writes
 # config/calibrated.yaml with the residuals.
 targets:
-  - {name: nedc_urban_s1_power_w, cycle: NEDC, start: cold, scenario: S1, quantity: phase_power_w, phase: urban, value: 72.0, weight: 1.0, source: "paper.md sec. 4: average P_TEG.out, NEDC urban part, scenario 1"}
-  - {name: nedc_urban_s2_power_w, cycle: NEDC, start: cold, scenario: S2, quantity: phase_power_w, phase: urban, value: 28.0, weight: 1.0, source: "paper.md sec. 4: NEDC urban, scenario 2"}
-  - {name: nedc_extra_urban_s1_power_w, cycle: NEDC, start: cold, scenario: S1, quantity: phase_power_w, phase: extra-urban, value: 296.0, weight: 1.0, source: "paper.md sec. 4: NEDC extra-urban, scenario 1"}
-  - {name: nedc_extra_urban_s2_power_w, cycle: NEDC, start: cold, scenario: S2, quantity: phase_power_w, phase: extra-urban, value: 168.0, weight: 1.0, source: "paper.md sec. 4: NEDC extra-urban, scenario 2"}
+  - {name: nedc_urban_s1_power_w, cycle: NEDC, start: hot, scenario: S1, quantity: phase_power_w, phase: urban, value: 72.0, weight: 1.0, source: "paper.md sec. 4: average P_TEG.out, NEDC urban part, scenario 1"}
+  - {name: nedc_urban_s2_power_w, cycle: NEDC, start: hot, scenario: S2, quantity: phase_power_w, phase: urban, value: 28.0, weight: 1.0, source: "paper.md sec. 4: NEDC urban, scenario 2"}
+  - {name: nedc_extra_urban_s1_power_w, cycle: NEDC, start: hot, scenario: S1, quantity: phase_power_w, phase: extra-urban, value: 296.0, weight: 1.0, source: "paper.md sec. 4: NEDC extra-urban, scenario 1"}
+  - {name: nedc_extra_urban_s2_power_w, cycle: NEDC, start: hot, scenario: S2, quantity: phase_power_w, phase: extra-urban, value: 168.0, weight: 1.0, source: "paper.md sec. 4: NEDC extra-urban, scenario 2"}
   - {name: const120_s1_power_w, cycle: CONST120, scenario: S1, quantity: power_w, value: 661.0, weight: 1.0, source: "paper.md sec. 4: constant 120 km/h, scenario 1"}
   - {name: const120_s1_saving_pct, cycle: CONST120, scenario: S1, quantity: saving_pct, value: 3.6, weight: 1.0, source: "paper.md sec. 4: Delta E_fuel with all four effects, 120 km/h, scenario 1"}
   - {name: const120_s2_saving_pct, cycle: CONST120, scenario: S2, quantity: saving_pct, value: 2.4, weight: 1.0, source: "paper.md sec. 4: Delta E_fuel with all four effects, 120 km/h, scenario 2"}
   - {name: const120_s1_pressure_drop_pa, cycle: CONST120, scenario: S1, quantity: pressure_drop_pa, value: 900.0, weight: 1.0, source: "paper.md sec. 4 Table 1: increased back-pressure 800-1000 Pa (scenarios 2, 1, 1A); the middle of the range at the highest-flow profile"}
-# The NEDC power targets are evaluated from the regulatory cold start (everything at the
-# ambient 298.15 K, UNECE R83 type I test), decided 2026-12-18 (docs/calibration_study.md):
-# - the paper's own validation runs the NEDC from its test data (exhaust model against
-#   NEDC measurements of the reference engine, sec. 3.2.2, Fig. 7; coolant model against
-#   NEDC data of a Jaguar S-type, sec. 3.2.3, Fig. 9): type-approval NEDC data are cold
-#   start, and its section 4 gives phase averages of the same cycle;
-# - the paper's S2/S1 ratios, 0.39 urban and 0.57 extra-urban, are the signature of a cold
-#   start: the urban phase is where the main TWC and the pipe still store heat. A hot
-#   start gives ~0.5 in both phases for any calibrated constants (the study's refits);
-#   the cold start gives 0.35 and 0.60 with the two-node catalyst.
-# That is an inference, the paper does not state its start. The earlier hot start was
-# chosen because the cold urban S1 target needs a hot cylinder-out gas; the cold urban
-# phase is still low (docs/model.md section 12). The fuel plausibility window below stays
-# a hot start (the issue's window is for a warmed-up car).
+# The NEDC power targets are evaluated from a hot start (one preconditioning NEDC run
+# before the measured one; decided 2026-12-18, docs/calibration_study.md, final outcome).
+# The alternative, the regulatory cold start (everything at the ambient 298.15 K, UNECE
+# R83 type I test), was fitted too, with the same two-node catalyst, and not chosen:
+# - the argument for it: the paper validates its models on NEDC test data (sec. 3.2.2,
+#   Fig. 7; sec. 3.2.3, Fig. 9), type-approval NEDC data are cold start, and its S2/S1
+#   ratios (0.39 urban, 0.57 extra-urban) are what a cold start gives (0.35 / 0.61; a hot
+#   start gives 0.50 / 0.54 whatever the constants). The paper does not state its start.
+# - against it, 10 Hz refits: cold cost 0.185, urban S1/S2 -22.4/-30.1 %, extra-urban
+#   -4.4/+1.9 %, 120 km/h +8.0 %; hot cost 0.122, urban -7.8/+19.1 %, extra-urban
+#   -17.7/-21.2 %, 120 km/h +1.3 %. The cold fit puts 120 km/h 8 % high relative to the
+#   extra-urban phase and raises the engine friction to compensate, so the hot-start NEDC
+#   baseline consumption rises to 7.97 L/100 km, clearly out of the issue's 6.4-7.5 window
+#   (hot fit 7.53, 0.4 % above its upper edge: within the window's "about"). The hot
+#   start also has the lower cost and the smaller worst residual (21 % against 30 %). The
+#   issue requires a plausible baseline, so the hot start was chosen.
+# To reproduce the cold-start alternative, set `start: cold` on the four NEDC power targets
+# and rerun `teg-ros calibrate --write` (calibrate has no --start option; `teg-ros simulate
+# --start cold` evaluates a single run). The fuel plausibility window below is a hot start
+# in either case (the issue's window is for a warmed-up car).
   - {name: nedc_baseline_fuel_l_per_100km, cycle: NEDC, start: hot, scenario: S1, quantity: fuel_l_per_100km, value: 6.95, range: [6.4, 7.5], weight: 3.0, source: "plausibility window, not a paper result: NEDC hot-start consumption of a 2.0 L 150 kW D-segment gasoline car, about 6.4-7.5 L/100 km (type-approval values of the class); penalised only outside the window, weighted 3x: the issue requires a plausible baseline"}
 # The constants fitted, with bounds (each documented in its config file); the start values
 # are the solution of a 1 Hz run (`teg-ros calibrate --rate 1 --from-start`, 2026-12-18,
