@@ -32,8 +32,9 @@ targets:
 # in either case (the issue's window is for a warmed-up car).
   - {name: nedc_baseline_fuel_l_per_100km, cycle: NEDC, start: hot, scenario: S1, quantity: fuel_l_per_100km, value: 6.95, range: [6.4, 7.5], weight: 3.0, source: "plausibility window, not a paper result: NEDC hot-start consumption of a 2.0 L 150 kW D-segment gasoline car, about 6.4-7.5 L/100 km (type-approval values of the class); penalised only outside the window, weighted 3x: the issue requires a plausible baseline"}
 # The constants fitted, with bounds (each documented in its config file); the start values
-# are the solution of a 1 Hz run (`teg-ros calibrate --rate 1 --from-start`, 2026-12-18,
-# two-node catalyst, cold-start NEDC power targets).
+# (used only with --from-start) are the solution of a 1 Hz run (`teg-ros calibrate --rate 1
+# --from-start`, 2026-12-18, two-node catalyst, cold-start NEDC power targets); the 10 Hz
+# hot-start refit of calibrated.yaml started from the config then current.
 parameters:
   exhaust.cylinder_out_temp_offset_k: {start: 1000.0, lower: 550.0, upper: 1000.0}
   exhaust.cylinder_out_temp_slope_k_s_kg: {start: 236.6, lower: 0.0, upper: 30000.0}
