@@ -78,10 +78,12 @@ class GraphConfig:
     overrides: dict[str, Any] = field(default_factory=dict)
     bag: str | None = None
     realtime: bool = False
-    window: int = 128  # steps in flight: 128 hides the hop latency of a loaded 2-core machine (bench/README.md)
-    # after a wake-up a node waits this long, then takes what is queued: several steps per
-    # wake-up (nodes.common.BATCH_WAIT_PARAM); not in real time, where a step waits for none
-    batch_wait_s: float = 0.008
+    # after a wake-up a node waits this long, then takes what is queued: many steps per
+    # wake-up (nodes.common.BATCH_WAIT_PARAM); not in real time, where a step waits for none.
+    # The window of steps in flight must cover the latency that adds (7 hops x 40 ms at
+    # ~1,000 steps/s is ~300 steps) with room for the bursts it makes: docs/graph.md, Speed
+    batch_wait_s: float = 0.04
+    window: int = 2048
     nodes: dict[str, NodeSpec] = field(default_factory=lambda: {n: NodeSpec(n) for n in ALL_NODES})
     startup_timeout_s: float = 30.0
     appear_grace_s: float = 2.0  # see _Appearance

@@ -173,19 +173,31 @@ def test_analyze_cli_on_graph_bag(graph_run, tmp_path):
 
 
 def test_analyze_truncated_graph_bag(graph_run, in_process, tmp_path):
+    """Cut the bag's MCAP at several points: each time analyze names the file and the
+    damage, and gives the steps complete before it, equal to the in-process ones. (The
+    recorder writes messages as they arrive: with the launcher's window the whole short
+    cycle is in flight, so the early part of the file holds the first topics' messages of
+    many steps and the last topic's later; a cut may leave no step complete.)"""
     bag = tmp_path / "bag"
     shutil.copytree(graph_run["bag"], bag)
     mcap = next(bag.glob("*.mcap"))
     data = mcap.read_bytes()
-    mcap.write_bytes(data[: int(len(data) * 0.6)])
-    res = run_teg_ros(["analyze", str(bag), "--json"], dict(os.environ), 120)
-    assert res.returncode == 1
-    assert mcap.name in res.stderr and "truncated" in res.stderr, res.stderr
-    report = analyze_bag(bag)
-    k = report.complete_steps
-    assert 0 < k < in_process.run.n_steps
-    for key, expected in in_process.series.data.items():
-        assert np.array_equal(report.series[key], expected[:k]), key
+    complete = []
+    for fraction in (0.6, 0.8, 0.9, 0.97):
+        mcap.write_bytes(data[: int(len(data) * fraction)])
+        res = run_teg_ros(["analyze", str(bag), "--json"], dict(os.environ), 120)
+        assert res.returncode == 1
+        assert mcap.name in res.stderr and "truncated" in res.stderr, res.stderr
+        report = analyze_bag(bag)
+        k = report.complete_steps
+        assert 0 <= k < in_process.run.n_steps
+        if k == 0:
+            assert report.series is None and report.summary is None
+        else:
+            for key, expected in in_process.series.data.items():
+                assert np.array_equal(report.series[key], expected[:k]), key
+        complete.append(k)
+    assert complete == sorted(complete) and complete[-1] > 0, complete
 
 
 def _wait_for_line(proc: subprocess.Popen, needle, timeout: float) -> list[str]:

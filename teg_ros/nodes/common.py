@@ -937,9 +937,8 @@ def spin_lean(nodes, context=None, max_wait_s: float = 0.5, after_wake=(), batch
 
 #: The node parameter: seconds a node waits after a wake-up before it takes what is queued
 #: (0, the default of a node run on its own: take at once). The launcher sets
-#: GraphConfig.batch_wait_s (0 in real time). On the 2-core machine 8 ms took the graph's
-#: CPU per step from ~3.1 to ~2.4 ms (docs/graph.md, Speed); the latency it adds, a few
-#: ms per hop, is far inside the player's window of steps in flight.
+#: GraphConfig.batch_wait_s (40 ms; 0 in real time), with a window of steps in flight
+#: that covers the latency it adds (docs/graph.md, Speed).
 BATCH_WAIT_PARAM = "batch_wait_s"
 
 
