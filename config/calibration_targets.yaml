@@ -11,7 +11,7 @@ targets:
   - {name: const120_s2_saving_pct, cycle: CONST120, scenario: S2, quantity: saving_pct, value: 2.4, weight: 1.0, source: "paper.md sec. 4: Delta E_fuel with all four effects, 120 km/h, scenario 2"}
   - {name: const120_s1_pressure_drop_pa, cycle: CONST120, scenario: S1, quantity: pressure_drop_pa, value: 900.0, weight: 1.0, source: "paper.md sec. 4 Table 1: increased back-pressure 800-1000 Pa (scenarios 2, 1, 1A); the middle of the range at the highest-flow profile"}
 # The NEDC power targets are evaluated from a hot start (one preconditioning NEDC run
-# before the measured one; decided 2026-12-18, docs/calibration_study.md, final outcome).
+# before the measured one; decided 2026-12-17, docs/calibration_study.md, final outcome).
 # The alternative, the regulatory cold start (everything at the ambient 298.15 K, UNECE
 # R83 type I test), was fitted too, with the same two-node catalyst, and not chosen:
 # - the argument for it: the paper validates its models on NEDC test data (sec. 3.2.2,
@@ -33,7 +33,7 @@ targets:
   - {name: nedc_baseline_fuel_l_per_100km, cycle: NEDC, start: hot, scenario: S1, quantity: fuel_l_per_100km, value: 6.95, range: [6.4, 7.5], weight: 3.0, source: "plausibility window, not a paper result: NEDC hot-start consumption of a 2.0 L 150 kW D-segment gasoline car, about 6.4-7.5 L/100 km (type-approval values of the class); penalised only outside the window, weighted 3x: the issue requires a plausible baseline"}
 # The constants fitted, with bounds (each documented in its config file); the start values
 # (used only with --from-start) are the solution of a 1 Hz run (`teg-ros calibrate --rate 1
-# --from-start`, 2026-12-18, two-node catalyst, cold-start NEDC power targets); the 10 Hz
+# --from-start`, 2026-12-17, two-node catalyst, cold-start NEDC power targets); the 10 Hz
 # hot-start refit of calibrated.yaml started from the config then current.
 parameters:
   exhaust.cylinder_out_temp_offset_k: {start: 1000.0, lower: 550.0, upper: 1000.0}

@@ -32,8 +32,9 @@ exhaust:
   # (Koltsakis & Stamatelos 1997, Prog. Energy Combust. Sci. 23, 1-39; Guzzella & Onder
   # 2010, the catalytic converter's thermal model): the gas exchanges heat with the
   # substrate (brick) only; the can (can, cones, heat shield: wall_mass_kg) is coupled to
-  # the brick through the support mat and loses heat by Eq. 10 over its exposed outer area. The mat's conductance is what
-  # delays the can: ~1000 J/K over ~2 W/K is a time constant of ~500 s.
+  # the brick through the support mat and loses heat by Eq. 10 over its exposed outer
+  # area. The mat's conductance is what delays the can: ~1000 J/K over ~2 W/K is a time
+  # constant of ~500 s.
   support_mat_conductance_w_m2_k: {value: 30.0, unit: W/(m^2 K), source: "k/t of the catalyst support mat between brick and can: intumescent/ceramic-fibre mat, k 0.1-0.2 W/(m K) at 500-800 C (3M Interam mat data), 4-6 mm after canning; over the brick's lateral area (support_mat_area_m2), between the substrate and can nodes (catalyst segments only)"}
   wall_specific_heat_j_kg_k: {value: 500.0, unit: J/(kg K), source: "stainless steel 1.4512/1.4301 at 300-800 K, 480-570 J/(kg K)"}
   substrate_specific_heat_j_kg_k: {value: 1000.0, unit: J/(kg K), source: "cordierite catalyst substrate at 300-800 K, 850-1100 J/(kg K) (Corning data)"}

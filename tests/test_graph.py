@@ -183,21 +183,24 @@ def test_analyze_truncated_graph_bag(graph_run, in_process, tmp_path):
     mcap = next(bag.glob("*.mcap"))
     data = mcap.read_bytes()
     complete = []
-    for fraction in (0.6, 0.8, 0.9, 0.97):
+    n = in_process.run.n_steps
+    for i, fraction in enumerate(np.arange(0.5, 0.99, 0.02)):
         mcap.write_bytes(data[: int(len(data) * fraction)])
-        res = run_teg_ros(["analyze", str(bag), "--json"], dict(os.environ), 120)
-        assert res.returncode == 1
-        assert mcap.name in res.stderr and "truncated" in res.stderr, res.stderr
+        if i == 0:  # the command line once; the rest in-process (the same function)
+            res = run_teg_ros(["analyze", str(bag), "--json"], dict(os.environ), 120)
+            assert res.returncode == 1
+            assert mcap.name in res.stderr and "truncated" in res.stderr, res.stderr
         report = analyze_bag(bag)
+        assert report.error is not None and mcap.name in report.error and "truncated" in report.error, report.error
         k = report.complete_steps
-        assert 0 <= k < in_process.run.n_steps
+        assert 0 <= k <= n  # a cut in the summary section after the last message loses no step
         if k == 0:
             assert report.series is None and report.summary is None
         else:
             for key, expected in in_process.series.data.items():
                 assert np.array_equal(report.series[key], expected[:k]), key
         complete.append(k)
-    assert complete == sorted(complete) and complete[-1] > 0, complete
+    assert complete == sorted(complete) and any(0 < k < n for k in complete), complete
 
 
 def _wait_for_line(proc: subprocess.Popen, needle, timeout: float) -> list[str]:
