@@ -506,6 +506,34 @@ def _main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
+def _start_shm_clean() -> subprocess.Popen | None:
+    """Start ``fastdds shm clean``: it removes the shared-memory files of Fast DDS
+    participants that died without closing them (kill -9), and only those. Left behind,
+    such a zombie port of a domain can take the data of a later run in the same domain:
+    a new participant that reopens the port number deletes and recreates it while its
+    writers may already hold the old one, and then receives nothing (Fast DDS 2.14,
+    eProsima/Fast-DDS#4728, #5053; seen in CI as a node that never got an input)."""
+    fastdds = Path(sys.executable).parent / "fastdds"
+    if not fastdds.exists():
+        return None
+    return subprocess.Popen([str(fastdds), "shm", "clean"], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+
+
+def _finish(proc: subprocess.Popen | None, timeout_s: float = 20.0) -> None:
+    if proc is None:
+        return
+    try:
+        proc.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+    except KeyboardInterrupt:
+        proc.kill()
+        proc.wait()
+        raise
+
+
 def run_graph_in_child(cfg: GraphConfig) -> GraphResult:
     """``run_graph`` in a forked child of this process, for a caller that runs many graphs
     (``teg-ros study --graph``): the launcher's own ROS node then lives and dies in the
@@ -581,7 +609,11 @@ def run_graph(cfg: GraphConfig, prepared: Prepared | None = None) -> GraphResult
     from teg_ros.nodes.common import params_file_text
     from teg_ros.ros_env import DomainLease, isolated_env
 
-    prep = prepared or prepare(cfg)
+    cleaner = _start_shm_clean()  # runs while the inputs are resolved and the kernels load
+    try:
+        prep = prepared or prepare(cfg)
+    finally:
+        _finish(cleaner)
     lease = None
     if os.environ.get("ROS_DOMAIN_ID", "").strip():
         domain_id = int(os.environ["ROS_DOMAIN_ID"])
@@ -728,10 +760,7 @@ def run_graph(cfg: GraphConfig, prepared: Prepared | None = None) -> GraphResult
             lease.release()
         if any(p.returncode is not None and p.returncode < 0 and -p.returncode == signal.SIGKILL
                for p in procs.values()):
-            fastdds = Path(sys.executable).parent / "fastdds"
-            if fastdds.exists():
-                subprocess.run([str(fastdds), "shm", "clean"], stdout=subprocess.DEVNULL,
-                               stderr=subprocess.DEVNULL, timeout=30, check=False)
+            _finish(_start_shm_clean())
     elapsed = time.monotonic() - t0
     if interrupted:
         raise GraphFailure(f"interrupted; the bag so far is in {prep.bag}, node logs in {log_dir}")

@@ -68,6 +68,15 @@ def cmdline(pid: int) -> str:
         return ""
 
 
+def clean_stale_shm() -> None:
+    """After a kill -9 of a ROS process: remove the shared-memory files it left, before its
+    ROS domain goes back to the lease (a zombie port can take a later run's data:
+    teg_ros.graph._start_shm_clean)."""
+    fastdds = Path(sys.executable).parent / "fastdds"
+    if fastdds.exists():
+        subprocess.run([str(fastdds), "shm", "clean"], capture_output=True, timeout=30, check=False)
+
+
 def kill_tree(proc: subprocess.Popen) -> None:
     for child in children_of(proc.pid):
         try:
@@ -76,6 +85,7 @@ def kill_tree(proc: subprocess.Popen) -> None:
             pass
     proc.kill()
     proc.wait()
+    clean_stale_shm()
 
 
 def teg_ros_cmd(*args: str) -> list[str]:
