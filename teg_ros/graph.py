@@ -215,7 +215,7 @@ class Prepared:
 
 def prepare(cfg: GraphConfig) -> Prepared:
     """Resolve and check every input (InputError on the first bad one); start nothing."""
-    from teg_ros.nodes.common import ros_parameters
+    from teg_ros.nodes.common import BATCH_WAIT_MAX_S, ros_parameters
 
     cycle = load_cycle(cfg.cycle)
     effects = parse_effects(cfg.effects)
@@ -224,8 +224,9 @@ def prepare(cfg: GraphConfig) -> Prepared:
     run = simulate.run_steps(cycle, cfg.rate_hz, cfg.start)
     if cfg.window < 1:
         raise InputError(f"window {cfg.window}", "must be at least 1", "")
-    if not 0.0 <= cfg.batch_wait_s <= 0.1:
-        raise InputError(f"batch_wait_s {cfg.batch_wait_s:g}", "must be 0..0.1 s", "0 takes every message at once")
+    if not 0.0 <= cfg.batch_wait_s <= BATCH_WAIT_MAX_S:
+        raise InputError(f"batch_wait_s {cfg.batch_wait_s:g}", f"must be 0..{BATCH_WAIT_MAX_S:g} s",
+                         "0 takes every message at once")
     scenario = str(pset.get("scenario.name", cfg.scenario))
     bag = Path(cfg.bag) if cfg.bag else default_bag(cycle.name, scenario)
     if bag.exists():
@@ -506,18 +507,25 @@ def _main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
-def _start_shm_clean() -> subprocess.Popen | None:
-    """Start ``fastdds shm clean``: it removes the shared-memory files of Fast DDS
-    participants that died without closing them (kill -9), and only those. Left behind,
-    such a zombie port of a domain can take the data of a later run in the same domain:
-    a new participant that reopens the port number deletes and recreates it while its
-    writers may already hold the old one, and then receives nothing (Fast DDS 2.14,
-    eProsima/Fast-DDS#4728, #5053; seen in CI as a node that never got an input)."""
-    fastdds = Path(sys.executable).parent / "fastdds"
+def _start_shm_clean(python: str | None = None) -> subprocess.Popen | None:
+    """Start ``fastdds shm clean`` (of the venv of ``python``, default this one): it
+    removes the shared-memory files of Fast DDS participants that died without closing
+    them (kill -9), and only those. Left behind, such a zombie port of a domain can take
+    the data of a later run in the same domain: a new participant that reopens the port
+    number deletes and recreates it while its writers may already hold the old one, and
+    then receives nothing (Fast DDS 2.14, eProsima/Fast-DDS#4728, #5053; seen in CI as a
+    node that never got an input)."""
+    fastdds = Path(python or sys.executable).parent / "fastdds"
     if not fastdds.exists():
         return None
     return subprocess.Popen([str(fastdds), "shm", "clean"], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
+
+
+def clean_stale_shm(python: str | None = None) -> None:
+    """``fastdds shm clean`` to its end: after a kill -9 of a ROS process, before its
+    domain is used again (see _start_shm_clean)."""
+    _finish(_start_shm_clean(python))
 
 
 def _finish(proc: subprocess.Popen | None, timeout_s: float = 20.0) -> None:
@@ -570,7 +578,7 @@ def run_graph_in_child(cfg: GraphConfig) -> GraphResult:
             sys.stderr.flush()
             os._exit(code)
     os.close(write_fd)
-    chunks, interrupted = [], False
+    data, interrupted = b"", False
 
     def forward_term(signum, frame):  # a SIGTERM to this process stops the child's graph cleanly
         os.kill(pid, signal.SIGTERM)
@@ -579,12 +587,10 @@ def run_graph_in_child(cfg: GraphConfig) -> GraphResult:
     with os.fdopen(read_fd, "rb") as f:
         while True:  # Ctrl-C reaches the child too (same process group): it stops its graph, we wait
             try:
-                chunk = f.read()
+                data = f.read()
+                break
             except KeyboardInterrupt:
                 interrupted = True
-                continue
-            chunks.append(chunk)
-            break
     while True:
         try:
             _, status = os.waitpid(pid, 0)
@@ -593,7 +599,6 @@ def run_graph_in_child(cfg: GraphConfig) -> GraphResult:
             interrupted = True
     if old_term is not None:
         signal.signal(signal.SIGTERM, old_term)
-    data = b"".join(chunks)
     if not data:
         raise GraphFailure(f"the launcher's child (pid {pid}) ended with status {status} and sent no result")
     kind, value = pickle.loads(data)
@@ -760,7 +765,7 @@ def run_graph(cfg: GraphConfig, prepared: Prepared | None = None) -> GraphResult
             lease.release()
         if any(p.returncode is not None and p.returncode < 0 and -p.returncode == signal.SIGKILL
                for p in procs.values()):
-            _finish(_start_shm_clean())
+            clean_stale_shm()
     elapsed = time.monotonic() - t0
     if interrupted:
         raise GraphFailure(f"interrupted; the bag so far is in {prep.bag}, node logs in {log_dir}")

@@ -176,10 +176,9 @@ class RosProcesses:
         for f in self._files:
             f.close()
         if killed:
-            fastdds = Path(self.python).parent / "fastdds"
-            if fastdds.exists():
-                subprocess.run([str(fastdds), "shm", "clean"], timeout=30,
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            from teg_ros.graph import clean_stale_shm
+
+            clean_stale_shm(self.python)
 
 
 @pytest.fixture(scope="session")

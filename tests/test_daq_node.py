@@ -145,8 +145,9 @@ class Procs:
                 p.wait()
                 killed = True
         if killed:
-            subprocess.run([str(Path(PY).parent / "fastdds"), "shm", "clean"], capture_output=True, timeout=30,
-                           check=False)
+            from teg_ros.graph import clean_stale_shm
+
+            clean_stale_shm(PY)
 
 
 def bridge_args(map_path: Path, report: Path, **params) -> list[str]:

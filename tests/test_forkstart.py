@@ -175,8 +175,9 @@ def test_forking_is_refused_once_ros_ran_in_the_process(ros_domain_id):
 def test_a_killed_launcher_leaves_no_forked_node_behind(ros_domain_id, tmp_path):
     """kill -9 of the launcher mid-run: its forked nodes (own sessions, reparented to init)
     notice the launcher's pid is gone and leave within a few seconds (docs/graph.md)."""
-    from test_graph import _progress_at_least, _wait_for_line, children_of, clean_stale_shm, cmdline, kill_tree, \
-        teg_ros_cmd
+    from test_graph import _progress_at_least, _wait_for_line, children_of, cmdline, kill_tree, teg_ros_cmd
+
+    from teg_ros.graph import clean_stale_shm
 
     csv = cycle_csv(tmp_path / "slow.csv", 60, "cold")
     proc = subprocess.Popen(teg_ros_cmd("graph", "--cycle", str(csv), "--bag", str(tmp_path / "bag"), "--realtime"),

@@ -26,6 +26,7 @@ from teg_ros import simulate
 from teg_ros.analyze import analyze_bag
 from teg_ros.bag_series import read_bag
 from teg_ros.cycles import load_cycle
+from teg_ros.graph import clean_stale_shm
 from teg_ros.params import ParameterSet, scenario_parameters
 from teg_ros.ros_env import isolated_env
 
@@ -68,15 +69,6 @@ def cmdline(pid: int) -> str:
         return ""
 
 
-def clean_stale_shm() -> None:
-    """After a kill -9 of a ROS process: remove the shared-memory files it left, before its
-    ROS domain goes back to the lease (a zombie port can take a later run's data:
-    teg_ros.graph._start_shm_clean)."""
-    fastdds = Path(sys.executable).parent / "fastdds"
-    if fastdds.exists():
-        subprocess.run([str(fastdds), "shm", "clean"], capture_output=True, timeout=30, check=False)
-
-
 def kill_tree(proc: subprocess.Popen) -> None:
     for child in children_of(proc.pid):
         try:
@@ -85,7 +77,7 @@ def kill_tree(proc: subprocess.Popen) -> None:
             pass
     proc.kill()
     proc.wait()
-    clean_stale_shm()
+    clean_stale_shm()  # before the domain goes back to the lease
 
 
 def teg_ros_cmd(*args: str) -> list[str]:

@@ -49,8 +49,9 @@ def run(args: list[str], env: dict, timeout: float = RUN_TIMEOUT_S) -> subproces
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)
             out, err = proc.communicate()
-            subprocess.run([str(Path(sys.executable).parent / "fastdds"), "shm", "clean"], capture_output=True,
-                           timeout=30, check=False)
+            from teg_ros.graph import clean_stale_shm
+
+            clean_stale_shm()
         pytest.fail(f"{' '.join(args)} did not finish in {timeout} s\n{err[-3000:]}")
     return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
 

@@ -176,9 +176,11 @@ class Codec(Layout):
         leaves = _leaves(self.tree)
         self.paths = [p for p, _ in leaves]
         super().__init__([k for _, k in leaves])
+        layout = self._empty_frame_id_layout()
+        self._flat, self._frame_id_at = layout if layout is not None else (None, None)
+        self._frame_id_leaf = self.paths.index(("header", "frame_id")) if layout is not None else None
         self._build = self._compile_builder()
-        self._flat = self._flat_decoder()
-        self._build_flat = self._compile_builder(empty_frame_id=True) if self._flat is not None else None
+        self._build_flat = self._compile_builder(empty_frame_id=True) if layout is not None else None
         self._check()
 
     def converters(self):
@@ -190,27 +192,38 @@ class Codec(Layout):
     def decode(self, raw: bytes) -> SimpleNamespace:
         """The message as a namespace: ``.step``, ``.header.stamp.sec``, ... (a nested
         builtin_interfaces/Time is a :data:`Stamp`)."""
-        flat = self._flat
-        if flat is not None and raw[12:16] == _EMPTY_FRAME_ID and raw[:4] == ENCAPSULATION:
+        flat, at = self._flat, self._frame_id_at
+        if flat is not None and raw[4 + at:8 + at] == _EMPTY_FRAME_ID and raw[:4] == ENCAPSULATION:
             return self._build_flat(flat.unpack_from(raw, 4))
         return self._build(self.decode_values(raw))
 
-    def _flat_decoder(self) -> struct.Struct | None:
-        """One struct for the whole payload of a message whose only string is its header's
-        frame_id, for the case that it is empty (what every node sends): its uint32 length
-        is read in place of the string and its NUL skipped. None for other layouts."""
-        if self.paths[:3] != [("header", "stamp", "sec"), ("header", "stamp", "nanosec"), ("header", "frame_id")]:
+    def _empty_frame_id_layout(self) -> tuple[struct.Struct, int] | None:
+        """For a message whose only string is its header's frame_id, and for the case that
+        it is empty (what every node sends): one struct for the whole payload, with the
+        string's uint32 length 1 in its place and its NUL a pad byte, and the payload
+        offset of that length. The decoder and StampedEncoder share it. None otherwise."""
+        strings = [self.paths[i] for i, code in enumerate(self.codes) if code == _STRING]
+        if strings != [("header", "frame_id")]:
             return None
-        if [k for k, _, _ in self.segments] != ["prim", _STRING, "prim"]:
-            return None
-        st, _ = self._struct(2, 13)  # after sec, nanosec, length 1 and the NUL
-        return struct.Struct("<iII" + "x" + st.format[1:])
+        fmt, off, at = "<", 0, 0
+        for seg, (kind, _, _) in enumerate(self.segments):
+            if kind == _STRING:
+                pad = -off % 4
+                fmt += "x" * pad + "Ix"
+                at = off + pad
+                off = at + 5
+            else:
+                st, size = self._struct(seg, off)
+                fmt += st.format[1:]
+                off += size
+        return struct.Struct(fmt), at
 
     def _compile_builder(self, empty_frame_id: bool = False):
         """A function values -> namespace, generated from the tree (field names are ROS
         identifiers), so decoding builds the objects in one expression. With
-        ``empty_frame_id`` the header's frame_id leaf is the literal "" (see _flat_decoder)."""
+        ``empty_frame_id`` the header's frame_id leaf is the literal "" (see _empty_frame_id_layout)."""
         counter = iter(range(len(self.codes)))
+        frame_id_leaf = self._frame_id_leaf
 
         def expr(tree) -> str:
             parts = []
@@ -222,7 +235,7 @@ class Codec(Layout):
                         parts.append(f"{field}={expr(kind[1])}")
                 else:
                     i = next(counter)
-                    parts.append(f"{field}=''" if empty_frame_id and i == 2 else f"{field}=v[{i}]")
+                    parts.append(f"{field}=''" if empty_frame_id and i == frame_id_leaf else f"{field}=v[{i}]")
             return "NS(" + ", ".join(parts) + ")"
 
         scope = {"NS": SimpleNamespace, "Stamp": Stamp}
@@ -258,7 +271,7 @@ class Codec(Layout):
             raise CodecUnavailable(f"{self.cls.__name__}: the values do not read back as rclpy's "
                                    f"({got.hex()} vs {expected.hex()})")
         if self._flat is not None:  # the empty-frame_id path must read rclpy's bytes as the general one
-            values[2] = ""
+            values[self._frame_id_leaf] = ""
             raw = serialize_message(as_message(self, values))
             if self._build_flat(self._flat.unpack_from(raw, 4)) != self._build(values):
                 raise CodecUnavailable(f"{self.cls.__name__}: the empty-frame_id decoder reads {raw.hex()} otherwise")
@@ -302,30 +315,11 @@ class StampedEncoder:
         self._plan = tuple(self.slots)
         self.encode = self._compile()
 
-    def _flat_struct(self) -> struct.Struct | None:
-        """One struct for the whole message when its only strings are the constant empty
-        frame_id (its uint32 length 1 is packed, its NUL is a pad byte), else None: the
-        codec's own segment structs, joined."""
-        codec = self.codec
-        fmt, off = "<", 0
-        for seg, (kind, a, _) in enumerate(codec.segments):
-            if kind == _STRING:
-                if self.slots[a] != ("const", ""):
-                    return None
-                pad = -off % 4
-                fmt += "x" * pad + "Ix"
-                off += pad + 5
-            else:
-                st, size = codec._struct(seg, off)
-                fmt += st.format[1:]
-                off += size
-        return struct.Struct(fmt)
-
     def _compile(self):
         """``encode`` generated from the plan (field names are ROS identifiers): for a step
         result (attributes), one expression per field and one struct pack, instead of a loop
         over the plan; a dict source takes the loop (:meth:`encode_any`)."""
-        flat = self._flat_struct()
+        flat = self.codec._flat  # the one struct of an empty frame_id, when it is the only string
         lines = ["def encode(source, step, stamp):",
                  "    if isinstance(source, dict):",
                  "        return encode_any(source, step, stamp)"]

@@ -940,12 +940,13 @@ def spin_lean(nodes, context=None, max_wait_s: float = 0.5, after_wake=(), batch
 #: GraphConfig.batch_wait_s (40 ms; 0 in real time), with a window of steps in flight
 #: that covers the latency it adds (docs/graph.md, Speed).
 BATCH_WAIT_PARAM = "batch_wait_s"
+BATCH_WAIT_MAX_S = 0.1  # the launcher checks GraphConfig.batch_wait_s against it too
 
 
 def batch_wait(node) -> float:
     value = float(declare(node, BATCH_WAIT_PARAM, 0.0))
-    if not 0.0 <= value <= 0.1:
-        raise GraphError(f"parameter {BATCH_WAIT_PARAM} = {value:g}: must be 0..0.1 s (0: take at once)")
+    if not 0.0 <= value <= BATCH_WAIT_MAX_S:
+        raise GraphError(f"parameter {BATCH_WAIT_PARAM} = {value:g}: must be 0..{BATCH_WAIT_MAX_S:g} s (0: take at once)")
     return value
 
 
