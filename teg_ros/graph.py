@@ -78,12 +78,14 @@ class GraphConfig:
     overrides: dict[str, Any] = field(default_factory=dict)
     bag: str | None = None
     realtime: bool = False
-    # after a wake-up a node waits this long, then takes what is queued: many steps per
+    # after a wake-up a node waits this long, then takes what is queued: several steps per
     # wake-up (nodes.common.BATCH_WAIT_PARAM); not in real time, where a step waits for none.
-    # The window of steps in flight must cover the latency that adds (7 hops x 40 ms at
-    # ~1,000 steps/s is ~300 steps) with room for the bursts it makes: docs/graph.md, Speed
-    batch_wait_s: float = 0.04
-    window: int = 2048
+    # A window of 128 steps in flight hides the hop latency (bench/README.md). 40 ms with a
+    # window of 2048 was faster, but its bursts (2 x 2048 messages from the player at the
+    # start) overflow a reader's Fast DDS shared-memory port (512 descriptors): the
+    # recorder lost /clock messages under load (docs/graph.md, Speed)
+    batch_wait_s: float = 0.008
+    window: int = 128
     nodes: dict[str, NodeSpec] = field(default_factory=lambda: {n: NodeSpec(n) for n in ALL_NODES})
     startup_timeout_s: float = 30.0
     appear_grace_s: float = 2.0  # see _Appearance
@@ -627,12 +629,15 @@ def run_graph(cfg: GraphConfig, prepared: Prepared | None = None) -> GraphResult
         domain_id = lease.domain_id
     env = isolated_env(domain_id)
     print(f"teg-ros graph: ROS_DOMAIN_ID={domain_id}, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST", file=sys.stderr)
-    from teg_ros.nodes.common import LAUNCHER_PID_ENV, READY_DIR_ENV
+    from teg_ros.nodes.common import BY_HAND_SUFFIX, LAUNCHER_PID_ENV, READY_DIR_ENV
 
     env[LAUNCHER_PID_ENV] = str(os.getpid())
     log_dir = Path(tempfile.mkdtemp(prefix="teg-ros-graph-"))
     ready_dir = log_dir / "ready"
     ready_dir.mkdir()
+    for name in ALL_NODES:  # before any node starts: whose .inputs the writers cannot wait for
+        if not cfg.nodes[name].start:
+            (ready_dir / f"{name}{BY_HAND_SUFFIX}").touch()
     env[READY_DIR_ENV] = str(ready_dir)
     params_file = log_dir / "params.yaml"
     params_file.write_text(params_file_text(prep.ros_parameters))

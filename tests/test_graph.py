@@ -177,9 +177,9 @@ def test_analyze_cli_on_graph_bag(graph_run, tmp_path):
 def test_analyze_truncated_graph_bag(graph_run, in_process, tmp_path):
     """Cut the bag's MCAP at several points: each time analyze names the file and the
     damage, and gives the steps complete before it, equal to the in-process ones. (The
-    recorder writes messages as they arrive: with the launcher's window the whole short
-    cycle is in flight, so the early part of the file holds the first topics' messages of
-    many steps and the last topic's later; a cut may leave no step complete.)"""
+    recorder writes messages as they arrive: with many steps in flight the early part of
+    the file holds the first topics' messages of those steps and the last topic's later;
+    a cut may leave no step complete.)"""
     bag = tmp_path / "bag"
     shutil.copytree(graph_run["bag"], bag)
     mcap = next(bag.glob("*.mcap"))

@@ -64,6 +64,10 @@ PROGRESS_PERIOD_S = 0.1
 #: Suffix of the file the recorder writes there once it has recorded /run_info: on a stop
 #: the launcher lets the player live until then (the player holds the only copy).
 RUN_INFO_SUFFIX = ".run_info"
+#: Suffix of the file the launcher writes there, before it starts any node, for each node
+#: it leaves to be started by hand: that node may not write its .inputs (it may not run
+#: under the launcher at all), so its writers fall back to the settling time for it.
+BY_HAND_SUFFIX = ".by_hand"
 
 TOPIC_TYPES = {spec.topic: spec.msg_type for spec in msgs.TOPICS}
 CONTRACT_SUBSCRIBERS = {spec.topic: len(spec.subscribers) for spec in msgs.TOPICS}
@@ -364,6 +368,9 @@ def step_stamp(step: int, dt_s: float) -> tuple[int, int]:
 
 # -- lossless publishing --------------------------------------------------------------------
 
+_SETTLE, _WAIT = "settle", "wait"  # LosslessPublisher._unconfirmed_readers
+
+
 class LosslessPublisher:
     """A RELIABLE/KEEP_ALL publisher that waits for its subscribers once and never drops.
 
@@ -400,7 +407,8 @@ class LosslessPublisher:
         if self._matched():
             if self.matched_since is None:
                 self.matched_since = now
-            if now - self.matched_since >= self.settle_s or self._readers_confirmed():
+            unconfirmed = self._unconfirmed_readers()
+            if not unconfirmed or (now - self.matched_since >= self.settle_s and unconfirmed is _SETTLE):
                 self.ready = True
         else:
             self.matched_since = None
@@ -414,16 +422,23 @@ class LosslessPublisher:
         present = {info.node_name for info in self.node.get_subscriptions_info_by_topic(self.topic)}
         return self.need_names <= present
 
-    def _readers_confirmed(self) -> bool:
-        """Every contract subscriber node has said that its readers matched their writers
-        (:func:`watch_inputs`, under the launcher): the reader side of the link, which the
-        settling time otherwise stands in for."""
+    def _unconfirmed_readers(self):
+        """Falsy once every contract subscriber node has said that its readers matched their
+        writers (:func:`watch_inputs`): the reader side of the link. Until then _SETTLE
+        where the settling time may stand in for it (no launcher, or a reader node the
+        launcher left to be started by hand), else _WAIT: a launcher-started node always
+        says so, and a VOLATILE reader that matches late loses what was sent before."""
         import os
 
         ready_dir = os.environ.get(READY_DIR_ENV)
         if not ready_dir or not self.need_names:
-            return False
-        return all(os.path.exists(os.path.join(ready_dir, name + INPUTS_SUFFIX)) for name in self.need_names)
+            return _SETTLE
+        missing = [n for n in self.need_names if not os.path.exists(os.path.join(ready_dir, n + INPUTS_SUFFIX))]
+        if not missing:
+            return None
+        if any(os.path.exists(os.path.join(ready_dir, n + BY_HAND_SUFFIX)) for n in missing):
+            return _SETTLE
+        return _WAIT
 
     def wait_for_subscribers(self) -> None:
         deadline = time.monotonic() + self.startup_timeout_s
@@ -937,7 +952,7 @@ def spin_lean(nodes, context=None, max_wait_s: float = 0.5, after_wake=(), batch
 
 #: The node parameter: seconds a node waits after a wake-up before it takes what is queued
 #: (0, the default of a node run on its own: take at once). The launcher sets
-#: GraphConfig.batch_wait_s (40 ms; 0 in real time), with a window of steps in flight
+#: GraphConfig.batch_wait_s (8 ms; 0 in real time), with a window of steps in flight
 #: that covers the latency it adds (docs/graph.md, Speed).
 BATCH_WAIT_PARAM = "batch_wait_s"
 BATCH_WAIT_MAX_S = 0.1  # the launcher checks GraphConfig.batch_wait_s against it too
