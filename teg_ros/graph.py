@@ -515,8 +515,7 @@ def _start_shm_clean(python: str | None = None) -> subprocess.Popen | None:
     them (kill -9), and only those. Left behind, such a zombie port of a domain can take
     the data of a later run in the same domain: a new participant that reopens the port
     number deletes and recreates it while its writers may already hold the old one, and
-    then receives nothing (Fast DDS 2.14, eProsima/Fast-DDS#4728, #5053; seen in CI as a
-    node that never got an input)."""
+    then receives nothing (Fast DDS 2.14, eProsima/Fast-DDS#4728, #5053)."""
     fastdds = Path(python or sys.executable).parent / "fastdds"
     if not fastdds.exists():
         return None
