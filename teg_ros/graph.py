@@ -325,12 +325,14 @@ class _Monitor:
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
         from teg_ros.nodes.common import msg_class
+        from teg_ros.ros_env import FASTDDS_PROFILES_ENV
 
         # the launcher's own process joins the run's domain
         os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         for var in ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS", "ROS_DISCOVERY_SERVER"):
             os.environ.pop(var, None)
+        os.environ[FASTDDS_PROFILES_ENV] = env[FASTDDS_PROFILES_ENV]
         self.context = Context()
         from rclpy.signals import SignalHandlerOptions
 
@@ -516,11 +518,52 @@ def _start_shm_clean(python: str | None = None) -> subprocess.Popen | None:
     the data of a later run in the same domain: a new participant that reopens the port
     number deletes and recreates it while its writers may already hold the old one, and
     then receives nothing (Fast DDS 2.14, eProsima/Fast-DDS#4728, #5053)."""
+    remove_orphan_ports()
     fastdds = Path(python or sys.executable).parent / "fastdds"
     if not fastdds.exists():
         return None
     return subprocess.Popen([str(fastdds), "shm", "clean"], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
+
+
+SHM_DIR = Path("/dev/shm")
+_PORT_PREFIX = "fastrtps_port"
+
+
+def remove_orphan_ports(shm_dir: Path = SHM_DIR, min_age_s: float = 30.0) -> list[str]:
+    """Remove Fast DDS port files that no process listens on; their names.
+
+    A listening port ``fastrtps_port<N>`` always has its lock file ``fastrtps_port<N>_el``
+    beside it. Port files without one are left behind (by processes killed at the wrong
+    moment, and by ``fastdds shm clean`` itself, which removes only the lock), and Fast DDS
+    2.14 reopens such a file at its old size: a later participant of that domain then
+    listens with the old port's capacity, not config/fastdds.xml's (measured: a port left
+    at 512 descriptors by an earlier run stayed at 512). Files younger than ``min_age_s``
+    are kept: a participant creates its port a moment before its lock.
+    """
+    removed = []
+    now = time.time()
+    try:
+        names = set(os.listdir(shm_dir))
+    except OSError:  # no /dev/shm: Fast DDS uses no shared memory here
+        return removed
+    for name in sorted(names):
+        number = name[len(_PORT_PREFIX):]
+        if not (name.startswith(_PORT_PREFIX) and number.isdigit()) or f"{name}_el" in names:
+            continue
+        path = shm_dir / name
+        try:
+            if now - path.stat().st_mtime < min_age_s:
+                continue
+            path.unlink()
+        except OSError:  # gone already, or another user's file
+            continue
+        removed.append(name)
+        try:
+            (shm_dir / f"sem.{name}_mutex").unlink()
+        except OSError:
+            pass
+    return removed
 
 
 def clean_stale_shm(python: str | None = None) -> None:

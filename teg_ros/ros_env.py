@@ -18,6 +18,10 @@ matched by ``step``, not by timers, so no message may be dropped:
   KEEP_ALL queues stay small.
 * :func:`qos_latched` -- /run_info: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST depth 1, so a
   subscriber (the recorder) that joins late still gets the one message of the run.
+
+Transport. Every teg_ros process loads the Fast DDS profile config/fastdds.xml
+(:func:`use_fastdds_profile`): shared-memory ports and segments large enough for a window
+of 2048 steps in flight, and 100 ms heartbeats (the file says why, with its numbers).
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ import os
 import random
 import tempfile
 from pathlib import Path
-from typing import TYPE_CHECKING, Mapping
+from typing import TYPE_CHECKING, Mapping, MutableMapping
 
 if TYPE_CHECKING:  # pragma: no cover
     from rclpy.qos import QoSProfile
@@ -43,14 +47,41 @@ DOMAIN_ID_MAX = 232
 # Variables that would widen or redirect discovery; dropped from the inherited environment.
 _DISCOVERY_VARS = ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS", "ROS_DISCOVERY_SERVER")
 
+#: The variable Fast DDS 2.14 (ROS 2 Jazzy) reads its default XML profiles file from.
+FASTDDS_PROFILES_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
+#: teg_ros's Fast DDS profile (SHM port queue, segment size, heartbeat period).
+FASTDDS_PROFILE = Path(__file__).resolve().parents[1] / "config" / "fastdds.xml"
+
+
+def use_fastdds_profile(env: MutableMapping[str, str] | None = None) -> str:
+    """Point ``env`` (default ``os.environ``) at :data:`FASTDDS_PROFILE`, unless it already
+    names a profile file (a user's own profile wins); the file in use.
+
+    Call it before rclpy.init: Fast DDS reads the variable when the first participant of
+    the process is made.
+    """
+    env = os.environ if env is None else env
+    given = env.get(FASTDDS_PROFILES_ENV, "").strip()
+    if given:
+        return given
+    if not FASTDDS_PROFILE.is_file():
+        from teg_ros.errors import InputError
+
+        raise InputError(str(FASTDDS_PROFILE), "is missing",
+                         "restore config/fastdds.xml from the repository, or set "
+                         f"{FASTDDS_PROFILES_ENV} to a Fast DDS profile of your own")
+    env[FASTDDS_PROFILES_ENV] = str(FASTDDS_PROFILE)
+    return str(FASTDDS_PROFILE)
+
 
 def isolated_env(domain_id: int, base: Mapping[str, str] | None = None) -> dict[str, str]:
     """Return an environment for a ROS 2 process that only talks within ``domain_id`` on this host.
 
     ``base`` defaults to ``os.environ`` (so LD_LIBRARY_PATH set by the wheels' bootstrapper,
     PATH, etc. are kept). Sets ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and
-    RMW_IMPLEMENTATION=rmw_fastrtps_cpp; removes ROS_LOCALHOST_ONLY (deprecated, conflicts
-    with the discovery range), ROS_STATIC_PEERS and ROS_DISCOVERY_SERVER.
+    RMW_IMPLEMENTATION=rmw_fastrtps_cpp and the Fast DDS profile (:func:`use_fastdds_profile`);
+    removes ROS_LOCALHOST_ONLY (deprecated, conflicts with the discovery range),
+    ROS_STATIC_PEERS and ROS_DISCOVERY_SERVER.
     """
     domain_id = int(domain_id)
     if not 0 <= domain_id <= DOMAIN_ID_MAX:
@@ -61,6 +92,7 @@ def isolated_env(domain_id: int, base: Mapping[str, str] | None = None) -> dict[
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["RMW_IMPLEMENTATION"] = RMW_IMPLEMENTATION
+    use_fastdds_profile(env)
     return env
 
 

@@ -1041,7 +1041,10 @@ def run_node(name: str, factory: Callable[[Any], Any], args: list[str] | None = 
 
     from teg_ros.errors import InputError
 
+    from teg_ros.ros_env import use_fastdds_profile
+
     args = sys.argv if args is None else args
+    use_fastdds_profile()  # a node started by hand gets the launcher's transport limits too
     rclpy.init(args=args)
     node = None
     code = 0
