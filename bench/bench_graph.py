@@ -156,19 +156,23 @@ def physics(cycle: str, rate: float) -> dict:
     return {"steps": run.n_steps, "seconds": dt, "steps_per_s": run.n_steps / dt, "ms_per_step": dt / run.n_steps * 1e3}
 
 
-def graph(cycle: str, rate: float, start_method: str) -> dict:
+def graph(cycle: str, rate: float, start_method: str, setting: tuple[float, int] | None = None) -> dict:
     from teg_ros import graph as g
 
     with tempfile.TemporaryDirectory() as tmp, DomainLease() as domain:
         os.environ["ROS_DOMAIN_ID"] = str(domain)
         cfg = g.GraphConfig(cycle=cycle, rate_hz=rate, bag=str(Path(tmp) / "bag"), progress=sys.stderr.isatty(),
                             start_method=start_method)
+        if setting is not None:
+            cfg.batch_wait_s, cfg.window = setting
         try:
-            res = g.run_graph(cfg)
+            # in a forked child: this process never starts Fast DDS, so every run can fork its nodes
+            res = g.run_graph_in_child(cfg)
         finally:
             os.environ.pop("ROS_DOMAIN_ID", None)
         steady = res.elapsed_s - (res.first_step_s or 0.0)
-        return {"steps": res.n_steps, "seconds": res.elapsed_s, "startup_s": res.first_step_s,
+        return {"batch_wait_s": cfg.batch_wait_s, "window": cfg.window,
+                "steps": res.n_steps, "seconds": res.elapsed_s, "startup_s": res.first_step_s,
                 "steps_per_s": res.n_steps / res.elapsed_s, "steps_per_s_after_startup": res.n_steps / steady,
                 "cpu_startup_s": {k: round(v, 2) for k, v in res.cpu_startup_s.items()},
                 "cpu_s_after_startup": {k: round(v, 2) for k, v in res.cpu_s.items()},
@@ -189,6 +193,9 @@ def main() -> int:
     ap.add_argument("--skip-relay", action="store_true", help="the graph alone (no ratios)")
     ap.add_argument("--start-methods", default="fork,spawn",
                     help="the graph's node start methods to measure, in this order (default fork,spawn)")
+    ap.add_argument("--settings", default="",
+                    help="further forked graph runs, each with its own batch wait and window: "
+                         "a comma list of SECONDS/STEPS, e.g. 0.008/128,0.04/2048 (default none)")
     args = ap.parse_args()
     if args.role:
         return relay_role(args)
@@ -202,11 +209,15 @@ def main() -> int:
         out[name] = relay_chain(args.relay_steps, window)
         print(f"bare 7-process rclpy relay chain, window {window}: {out[name]['steps_per_s']:.0f} steps/s", flush=True)
     methods = [] if args.skip_graph else [m.strip() for m in args.start_methods.split(",") if m.strip()]
-    for method in methods:
-        key = "graph" if method == methods[0] else f"graph_{method}"
-        out[key] = gr = graph(args.cycle, args.rate, method)
+    runs = [("graph" if m == methods[0] else f"graph_{m}", m, None) for m in methods]
+    for item in filter(None, (x.strip() for x in args.settings.split(","))):
+        wait, _, window = item.partition("/")
+        runs.append((f"graph_{wait}s_{window}", "fork", (float(wait), int(window))))
+    for key, method, setting in runs:
+        out[key] = gr = graph(args.cycle, args.rate, method, setting)
         gr["start_method"] = method
-        print(f"teg_ros graph ({args.cycle}, {gr['steps']} steps, nodes started by {method}): "
+        print(f"teg_ros graph ({args.cycle}, {gr['steps']} steps, nodes started by {method}, batch wait "
+              f"{gr['batch_wait_s'] * 1e3:g} ms, window {gr['window']}): "
               f"{gr['steps_per_s']:.0f} steps/s overall, "
               f"{gr['steps_per_s_after_startup']:.0f} after a {gr['startup_s']:.1f} s start-up", flush=True)
         print("  CPU ms per step by process after start-up: "

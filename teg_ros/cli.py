@@ -74,10 +74,10 @@ def _add_graph_options(p, defaults: bool) -> None:
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="override a parameter")
     p.add_argument("--bag", default=None, help="bag directory to create (default bags/<cycle>_<scenario>_<time>/)")
     p.add_argument("--realtime", action="store_true", help="pace the steps on the wall clock at the rate")
-    p.add_argument("--window", type=int, default=None, help="steps in flight at most (default 128)")
+    p.add_argument("--window", type=int, default=None, help="steps in flight at most (default 2048; 128 in --realtime)")
     p.add_argument("--batch-wait", type=float, default=None, metavar="S",
                    help="seconds a node waits after a wake-up to take several steps at once "
-                        "(default 0.008; 0 in --realtime)")
+                        "(default 0.04; 0 in --realtime)")
     p.add_argument("--nodes", default=None, help="comma list of the nodes to start (others: by hand); "
                    "the recorder is always started")
     p.add_argument("--launch", default=None, help="YAML launch file (config/launch/default.yaml); flags win")

@@ -43,6 +43,18 @@ from teg_ros.nodes import SIM_NODES
 from teg_ros.params import scenario_parameters
 
 ALL_NODES = SIM_NODES + ("recorder",)
+#: Steps in flight by default: as fast as possible (bench/bench_graph.py --settings) ...
+WINDOW_STEPS = 2048
+#: ... and in real time, where the steps come at the rate anyway and a late DAQ should stop
+#: the player within seconds, not minutes (docs/daq.md)
+REALTIME_WINDOW_STEPS = 128
+
+
+def window_steps(cfg: "GraphConfig") -> int:
+    """The run's window of steps in flight: the one given, else the default of its mode."""
+    if cfg.window is not None:
+        return int(cfg.window)
+    return REALTIME_WINDOW_STEPS if cfg.realtime else WINDOW_STEPS
 NODE_MODULES = {n: f"teg_ros.nodes.{n}" for n in SIM_NODES} | {"recorder": "teg_ros.recorder"}
 EXIT_FAILURE = 1
 
@@ -80,12 +92,12 @@ class GraphConfig:
     realtime: bool = False
     # after a wake-up a node waits this long, then takes what is queued: several steps per
     # wake-up (nodes.common.BATCH_WAIT_PARAM); not in real time, where a step waits for none.
-    # A window of 128 steps in flight hides the hop latency (bench/README.md). 40 ms with a
-    # window of 2048 was faster, but its bursts (2 x 2048 messages from the player at the
-    # start) overflow a reader's Fast DDS shared-memory port (512 descriptors): the
-    # recorder lost /clock messages under load (docs/graph.md, Speed)
-    batch_wait_s: float = 0.008
-    window: int = 128
+    # The window of steps in flight must cover the latency this adds (7 hops x 40 ms hold
+    # ~300 steps at 1,000 steps/s): None is WINDOW_STEPS, or REALTIME_WINDOW_STEPS in real
+    # time. The player's 2 x 2048-message start burst fits the shared-memory ports of
+    # config/fastdds.xml (docs/graph.md, Speed)
+    batch_wait_s: float = 0.04
+    window: int | None = None
     nodes: dict[str, NodeSpec] = field(default_factory=lambda: {n: NodeSpec(n) for n in ALL_NODES})
     startup_timeout_s: float = 30.0
     appear_grace_s: float = 2.0  # see _Appearance
@@ -148,7 +160,7 @@ def load_launch_file(path: str | Path, base: GraphConfig | None = None) -> Graph
     if "realtime" in data:
         cfg.realtime = bool(data["realtime"])
     if "window" in data:
-        cfg.window = int(data["window"])
+        cfg.window = None if data["window"] is None else int(data["window"])
     if data.get("set"):
         if not isinstance(data["set"], dict):
             raise InputError(f"--launch {path}: set", "must be a mapping name: value", "")
@@ -224,7 +236,7 @@ def prepare(cfg: GraphConfig) -> Prepared:
     pset = scenario_parameters(cfg.scenario, cfg.overrides)
     model = simulate.Model.from_parameters(pset)  # a bad override fails here, not in six nodes
     run = simulate.run_steps(cycle, cfg.rate_hz, cfg.start)
-    if cfg.window < 1:
+    if window_steps(cfg) < 1:
         raise InputError(f"window {cfg.window}", "must be at least 1", "")
     if not 0.0 <= cfg.batch_wait_s <= BATCH_WAIT_MAX_S:
         raise InputError(f"batch_wait_s {cfg.batch_wait_s:g}", f"must be 0..{BATCH_WAIT_MAX_S:g} s",
@@ -235,7 +247,7 @@ def prepare(cfg: GraphConfig) -> Prepared:
         raise InputError(f"--bag {bag}", "already exists", "give a new directory; the recorder creates it")
     cycle_arg = str(Path(cfg.cycle).resolve()) if Path(cfg.cycle).is_file() else cfg.cycle
     params = ros_parameters(pset, {"cycle": cycle_arg, "scenario": scenario, "rate_hz": float(cfg.rate_hz),
-                                   "effects": effects_text(effects), "start": cfg.start, "window": int(cfg.window),
+                                   "effects": effects_text(effects), "start": cfg.start, "window": window_steps(cfg),
                                    "realtime": bool(cfg.realtime),
                                    "batch_wait_s": 0.0 if cfg.realtime else float(cfg.batch_wait_s)})
     from teg_ros.nodes.common import RunContext, warm_up

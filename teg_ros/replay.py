@@ -357,7 +357,7 @@ def graph_config(plan: ReplayPlan, *, window: int | None = None, rate_factor: fl
     from teg_ros.nodes.common import ros_parameters
 
     if window is None:
-        window = graph.GraphConfig.window  # the player's default: the same pipelining as a run
+        window = graph.WINDOW_STEPS  # the player's default: the same pipelining as a run
     if window < 1:
         raise InputError(f"--window {window}", "must be at least 1", "")
     if rate_factor is not None and not rate_factor > 0:

@@ -114,12 +114,13 @@ def test_roundtrip_over_dds(name, dds_exchange):
 
 
 def test_isolated_env_and_domain_lease():
-    from teg_ros.ros_env import DomainLease, free_domain_id
+    from teg_ros.ros_env import FASTDDS_PROFILE, DomainLease, free_domain_id
 
     env = isolated_env(42, base={"ROS_LOCALHOST_ONLY": "1", "PATH": "/bin"})
     assert env == {"PATH": "/bin", "ROS_DOMAIN_ID": "42",
                    "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-                   "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp"}
+                   "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp",
+                   "FASTRTPS_DEFAULT_PROFILES_FILE": str(FASTDDS_PROFILE)}
     with pytest.raises(ValueError):
         isolated_env(233)
     assert all(1 <= free_domain_id() <= 232 for _ in range(50))

@@ -952,7 +952,7 @@ def spin_lean(nodes, context=None, max_wait_s: float = 0.5, after_wake=(), batch
 
 #: The node parameter: seconds a node waits after a wake-up before it takes what is queued
 #: (0, the default of a node run on its own: take at once). The launcher sets
-#: GraphConfig.batch_wait_s (8 ms; 0 in real time), with a window of steps in flight
+#: GraphConfig.batch_wait_s (40 ms; 0 in real time), with a window of steps in flight
 #: that covers the latency it adds (docs/graph.md, Speed).
 BATCH_WAIT_PARAM = "batch_wait_s"
 BATCH_WAIT_MAX_S = 0.1  # the launcher checks GraphConfig.batch_wait_s against it too
