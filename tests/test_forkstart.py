@@ -4,6 +4,7 @@ the same bag as a spawned one, and where forking is unsafe the launcher spawns."
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -208,3 +209,22 @@ def test_a_killed_launcher_leaves_no_forked_node_behind(ros_domain_id, tmp_path)
         os.kill(p, signal.SIGKILL)
     clean_stale_shm()  # the killed launcher's own participant left its port behind
     assert not alive, f"{len(alive)} node(s) still running 15 s after the launcher was killed"
+
+
+def test_the_window_and_batch_wait_default_by_mode_and_a_launch_file_can_leave_them(tmp_path):
+    """As fast as possible: 40 ms and 2048 steps in flight (config/fastdds.xml gives the
+    start burst room); in real time no batching and 128 steps, so a late DAQ stops the
+    player within seconds. What the nodes get is what prepare() puts in their parameters."""
+    from teg_ros.graph import REALTIME_WINDOW_STEPS, WINDOW_STEPS, GraphConfig, load_launch_file, prepare
+
+    def node_params(**kw):
+        p = prepare(GraphConfig(cycle="CONST90", bag=str(tmp_path / f"bag{len(kw)}_{kw.get('realtime')}"), **kw))
+        return p.ros_parameters["window"], p.ros_parameters["batch_wait_s"]
+
+    assert node_params() == (WINDOW_STEPS, 0.04) == (2048, 0.04)
+    assert node_params(realtime=True) == (REALTIME_WINDOW_STEPS, 0.0) == (128, 0.0)
+    assert node_params(realtime=True, window=512) == (512, 0.0)  # a window given is kept
+    launch = tmp_path / "launch.yaml"
+    launch.write_text("window: null\nrealtime: true\n")
+    assert prepare(dataclasses.replace(load_launch_file(launch), cycle="CONST90", bag=str(tmp_path / "b"))
+                   ).ros_parameters["window"] == 128
