@@ -29,8 +29,11 @@
   - heartbeatPeriod 100 ms (default 3 s): a sample lost anyway is repaired in a tenth of a
     second, well inside the recorder's clock_grace_s. Fast DDS sends periodic heartbeats
     only while a writer has unacknowledged samples, so an idle graph sends none.
-  rmw_fastrtps applies these as the default participant and data-writer QoS and then sets
-  the ROS QoS (history, depth, reliability, durability) of each topic over them.
+  rmw_fastrtps (Jazzy) loads this file's default profiles, creates its participant from the
+  default participant profile, and starts each writer from the default data-writer QoS,
+  setting the ROS QoS of the topic (history, depth, reliability, durability) over it
+  (rmw_fastrtps_shared_cpp participant.cpp / publisher creation; read there, not measured
+  for the heartbeat). The SHM sizes are measured: tests/test_fastdds_profile.py.
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
