@@ -171,7 +171,7 @@ def graph(cycle: str, rate: float, start_method: str, setting: tuple[float, int]
         finally:
             os.environ.pop("ROS_DOMAIN_ID", None)
         steady = res.elapsed_s - (res.first_step_s or 0.0)
-        return {"batch_wait_s": cfg.batch_wait_s, "window": cfg.window,
+        return {"batch_wait_s": cfg.batch_wait_s, "window": g.window_steps(cfg),
                 "steps": res.n_steps, "seconds": res.elapsed_s, "startup_s": res.first_step_s,
                 "steps_per_s": res.n_steps / res.elapsed_s, "steps_per_s_after_startup": res.n_steps / steady,
                 "cpu_startup_s": {k: round(v, 2) for k, v in res.cpu_startup_s.items()},
