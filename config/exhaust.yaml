@@ -77,15 +77,15 @@ exhaust:
       runners: {value: 1, unit: "-", source: "single flow path"}
       engine_contact: {value: 0.0, unit: "-", source: "not bolted to the head"}
     main_twc:
-      exposed_fraction: {value: 0.5, unit: "-", source: "underfloor TWC behind its underbody heat shield: about half its surface exposed (assumed)"}
-      length_m: {value: 0.40, unit: m, source: "underfloor TWC can with cones"}
+      exposed_fraction: {value: 0.7, unit: "-", source: "underfloor TWC with an underbody heat shield over about half its surface: the shield is a thin steel sheet standing 5-10 mm off the can that is itself heated by the can (radiation across the gap) and convects and radiates from its outer face, so it cuts the shielded half's loss by roughly half, not to zero (estimate: two surfaces in series, each ~h_out + h_rad); effective exposed fraction ~0.5 + 0.5 x 0.4-0.5 = 0.7-0.75"}
+      length_m: {value: 0.37, unit: m, source: "underfloor TWC can with cones: 0.146 m brick, can ~0.18 m, plus cones"}
       diameter_m: {value: 0.050, unit: m, source: "inlet pipe 50 mm"}
-      wall_mass_kg: {value: 2.0, unit: kg, source: "stainless can, cones, heat shield (the can node of the catalyst)"}
-      substrate_mass_kg: {value: 0.75, unit: kg, source: "1.5 L cordierite 400/4 substrate, bulk density ~0.5 kg/L"}
-      substrate_area_m2: {value: 3.4, unit: m^2, source: "geometric surface area ~2.3 m^2/L of a 400 cpsi substrate x 1.5 L"}
+      wall_mass_kg: {value: 1.7, unit: kg, source: "stainless can, cones, heat shield of the 1.2 L brick (the can node of the catalyst): can ~0.34 m perimeter x 0.18 m x 1.5 mm ~0.7 kg, two cones ~0.5 kg, shield ~0.4 kg; scaled from 2.0 kg for the earlier 1.5 L can by the outer area"}
+      substrate_mass_kg: {value: 0.46, unit: kg, source: "1.2 L cordierite 400/4 brick with washcoat: solid fraction of 400 cpsi / 0.10 mm walls 1 - (1.168/1.270)^2 = 0.154; cordierite 2500 kg/m^3 dense (porous wall ~1750 kg/m^3 plus a TWC washcoat of ~0.12-0.16 kg/L gives about the same): 1.2 L x 0.154 x 2500 = 0.46 kg. An underfloor TWC of a 2.0 L with a 0.9 L CCC: ~1.0-1.7 L (total catalyst volume ~1.0-1.3 x swept volume)"}
+      substrate_area_m2: {value: 3.5, unit: m^2, source: "geometric surface area of a 400 cpsi / 4 mil substrate 4 (p - t) / p^2 = 4 x 1.168 / 1.270^2 mm^-1 = 2.9 m^2/L, x 1.2 L"}
       substrate_channel_diameter_m: {value: 0.0011, unit: m, source: "400 cpsi / 4 mil channel hydraulic diameter ~1.1 mm"}
-      support_mat_area_m2: {value: 0.062, unit: m^2, source: "lateral area of the 1.5 L oval brick, which the mat covers: ~130 x 80 mm (perimeter ~0.34 m, section 82 cm^2) x 0.18 m long"}
-      outer_area_m2: {value: 0.14, unit: m^2, source: "oval can ~0.13 m x 0.3 m plus cones"}
+      support_mat_area_m2: {value: 0.050, unit: m^2, source: "lateral area of the 1.2 L oval brick, which the mat covers: ~130 x 80 mm (perimeter ~0.335 m, section 82 cm^2) x 0.146 m long"}
+      outer_area_m2: {value: 0.12, unit: m^2, source: "oval can ~0.335 m perimeter x 0.18 m (0.06 m^2) plus two cones (~0.06 m^2)"}
       inner_area_m2: {value: 0.05, unit: m^2, source: "cones and pipe ends exposed to the gas"}
       runners: {value: 1, unit: "-", source: "single flow path"}
       engine_contact: {value: 0.0, unit: "-", source: "not bolted to the head"}
@@ -93,7 +93,7 @@ exhaust:
       exposed_fraction: {value: 1.0, unit: "-", source: "bare pipe under the car"}
       length_m: {value: 0.80, unit: m, source: "underfloor pipe from the front pipe to the main TWC (~0.6 m: an underfloor TWC sits ~0.8-1 m behind the close-coupled one) and from the TWC to the TEG (~0.2 m)"}
       diameter_m: {value: 0.050, unit: m, source: "50 mm exhaust pipe"}
-      wall_mass_kg: {value: 1.6, unit: kg, source: "1.5 mm stainless pipe, 0.8 m: ~1.45 kg plus flanges"}
+      wall_mass_kg: {value: 1.3, unit: kg, source: "1.2 mm ferritic stainless (1.4512) intermediate pipe, 0.8 m: pi x 0.0512 x 0.0012 x 0.8 x 7800 kg/m^3 = 1.2 kg, plus flanges and hangers ~0.1 kg (intermediate pipes of series exhausts: 1.0-1.5 mm wall)"}
       substrate_mass_kg: {value: 0.0, unit: kg, source: "no substrate"}
       substrate_area_m2: {value: 0.0, unit: m^2, source: "no substrate"}
       outer_area_m2: {value: 0.126, unit: m^2, source: "pi x 0.05 x 0.8"}
