@@ -94,16 +94,20 @@ def _n_variants(*sizes: int) -> int:
 
 
 def _vec(x, n: int) -> np.ndarray:
+    # A float (a node's input value, or a numpy float64) takes the short way: broadcast_to
+    # and a copy of its read-only view cost ~11 us per value of a node's step (the same floats)
+    if isinstance(x, float):
+        return np.array((x,)) if n == 1 else np.full(n, x)
     a = np.asarray(x, dtype=np.float64)
     if a.shape != (n,):
-        a = np.broadcast_to(a.reshape(-1) if a.size == 1 else a, (n,))
+        a = np.full(n, a.reshape(-1)[0]) if a.size == 1 else np.broadcast_to(a, (n,))
     return KN.f64(a)
 
 
 def _bvec(x, n: int) -> np.ndarray:
     a = np.asarray(x, dtype=np.bool_)
     if a.shape != (n,):
-        a = np.broadcast_to(a.reshape(-1) if a.size == 1 else a, (n,))
+        a = np.full(n, a.reshape(-1)[0], dtype=np.bool_) if a.size == 1 else np.broadcast_to(a, (n,))
     if not (a.flags.c_contiguous and a.flags.writeable):
         a = np.array(a, dtype=np.bool_)
     return a
@@ -168,7 +172,8 @@ def teg_step(model: Model, state: teg_model.TegState, exhaust: exhaust_model.Exh
                     t.kernel_variants.shape[0], ipt.shape[0])
     if hot.shape[0] != n:
         hot = KN.f64(np.broadcast_to(hot, (n, hot.shape[1])))
-    cold = KN.f64(np.broadcast_to(state.cold_k, hot.shape))
+    cold = state.cold_k
+    cold = KN.f64(cold) if np.shape(cold) == hot.shape else KN.f64(np.broadcast_to(cold, hot.shape))
     out, hot_new, cold_new, ctl = KN.teg_controlled_kernel(
         model.options.kernel_pack, hot, cold, _vec(state.current_a, n), _vec(exhaust.mass_flow_kg_s, n),
         _vec(exhaust.teg_inlet_temp_k, n), _vec(coolant.teg_coolant_mass_flow_kg_s, n),
