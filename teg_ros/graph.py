@@ -43,6 +43,7 @@ from teg_ros.nodes import SIM_NODES
 from teg_ros.params import scenario_parameters
 
 ALL_NODES = SIM_NODES + ("recorder",)
+NODE_MODULES = {n: f"teg_ros.nodes.{n}" for n in SIM_NODES} | {"recorder": "teg_ros.recorder"}
 #: Steps in flight by default: as fast as possible (bench/bench_graph.py --settings) ...
 WINDOW_STEPS = 2048
 #: ... and in real time, where the steps come at the rate anyway and a late DAQ should stop
@@ -55,7 +56,8 @@ def window_steps(cfg: "GraphConfig") -> int:
     if cfg.window is not None:
         return int(cfg.window)
     return REALTIME_WINDOW_STEPS if cfg.realtime else WINDOW_STEPS
-NODE_MODULES = {n: f"teg_ros.nodes.{n}" for n in SIM_NODES} | {"recorder": "teg_ros.recorder"}
+
+
 EXIT_FAILURE = 1
 
 
@@ -546,9 +548,9 @@ def remove_orphan_ports(shm_dir: Path = SHM_DIR, min_age_s: float = 30.0) -> lis
     """Remove Fast DDS port files that no process listens on; their names.
 
     A listening port ``fastrtps_port<N>`` always has its lock file ``fastrtps_port<N>_el``
-    beside it. Port files without one are left behind (by processes killed at the wrong
-    moment, and by ``fastdds shm clean`` itself, which removes only the lock), and Fast DDS
-    2.14 reopens such a file at its old size: a later participant of that domain then
+    beside it. Port files without one are left behind by earlier runs (163 of them on the
+    development machine; ``fastdds shm clean`` goes by the locks and leaves them), and Fast
+    DDS 2.14 reopens such a file at its old size: a later participant of that domain then
     listens with the old port's capacity, not config/fastdds.xml's (measured: a port left
     at 512 descriptors by an earlier run stayed at 512). Files younger than ``min_age_s``
     are kept: a participant creates its port a moment before its lock.

@@ -107,3 +107,18 @@ def test_the_profile_sets_what_docs_graph_md_relies_on():
     assert shm[0].findtext("f:transport_id", namespaces=NS) in used
     assert any(t.findtext("f:type", namespaces=NS) == "UDPv4" and t.findtext("f:transport_id", namespaces=NS) in used
                for t in root.iterfind(".//f:transport_descriptor", NS))  # discovery and by-hand nodes need UDP too
+
+
+def test_orphan_port_files_go_and_listened_or_young_ones_stay(tmp_path):
+    from teg_ros.graph import remove_orphan_ports
+
+    old = time.time() - 120
+    for name in ("fastrtps_port7411", "fastrtps_port7413", "fastrtps_port7413_el", "fastrtps_port7415",
+                 "sem.fastrtps_port7411_mutex", "fastrtps_0123456789abcdef"):
+        (tmp_path / name).write_bytes(b"x")
+        os.utime(tmp_path / name, (old, old))
+    (tmp_path / "fastrtps_port7417").write_bytes(b"x")  # just made: its lock may follow
+    assert remove_orphan_ports(tmp_path) == ["fastrtps_port7411", "fastrtps_port7415"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "fastrtps_0123456789abcdef", "fastrtps_port7413", "fastrtps_port7413_el", "fastrtps_port7417"]
+    assert remove_orphan_ports(tmp_path / "missing") == []
