@@ -339,14 +339,13 @@ class _Monitor:
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
         from teg_ros.nodes.common import msg_class
-        from teg_ros.ros_env import FASTDDS_PROFILES_ENV
+        from teg_ros.ros_env import DISCOVERY_VARS, FASTDDS_PROFILES_ENV
 
-        # the launcher's own process joins the run's domain
-        os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-        for var in ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS", "ROS_DISCOVERY_SERVER"):
+        # the launcher's own process joins the run's domain, as isolated_env made it
+        for var in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", FASTDDS_PROFILES_ENV):
+            os.environ[var] = env[var]
+        for var in DISCOVERY_VARS:
             os.environ.pop(var, None)
-        os.environ[FASTDDS_PROFILES_ENV] = env[FASTDDS_PROFILES_ENV]
         self.context = Context()
         from rclpy.signals import SignalHandlerOptions
 

@@ -45,7 +45,7 @@ DOMAIN_ID_MIN = 1
 DOMAIN_ID_MAX = 232
 
 # Variables that would widen or redirect discovery; dropped from the inherited environment.
-_DISCOVERY_VARS = ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS", "ROS_DISCOVERY_SERVER")
+DISCOVERY_VARS = ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS", "ROS_DISCOVERY_SERVER")
 
 #: The variable Fast DDS 2.14 (ROS 2 Jazzy) reads its default XML profiles file from.
 FASTDDS_PROFILES_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
@@ -87,7 +87,7 @@ def isolated_env(domain_id: int, base: Mapping[str, str] | None = None) -> dict[
     if not 0 <= domain_id <= DOMAIN_ID_MAX:
         raise ValueError(f"ROS_DOMAIN_ID must be in 0..{DOMAIN_ID_MAX}, got {domain_id}")
     env = dict(os.environ if base is None else base)
-    for var in _DISCOVERY_VARS:
+    for var in DISCOVERY_VARS:
         env.pop(var, None)
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
