@@ -11,7 +11,6 @@ header and ring of descriptors grow with the port's capacity. The node is a real
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -22,6 +21,8 @@ import pytest
 
 from teg_ros.graph import clean_stale_shm
 from teg_ros.ros_env import FASTDDS_PROFILE, FASTDDS_PROFILES_ENV, isolated_env, use_fastdds_profile
+
+from procs import interrupt
 
 SHM = Path("/dev/shm")
 VENV = Path(sys.prefix)
@@ -62,12 +63,7 @@ def _engine_port_sizes(domain_id: int, env: dict[str, str], tmp_path: Path) -> d
         assert sizes, f"no port files of domain {domain_id} in {SHM} after 30 s"
         return sizes
     finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        interrupt(proc)
         log.close()
 
 

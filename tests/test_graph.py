@@ -30,6 +30,8 @@ from teg_ros.graph import clean_stale_shm
 from teg_ros.params import ParameterSet, scenario_parameters
 from teg_ros.ros_env import isolated_env
 
+from procs import interrupt
+
 REPO = Path(__file__).resolve().parent.parent
 VENV_BIN = Path(sys.executable).parent
 TEG_ROS = str(VENV_BIN / "teg-ros") if (VENV_BIN / "teg-ros").exists() else None
@@ -381,13 +383,7 @@ def test_a_node_started_by_hand_replaces_the_launchers(ros_domain_id, tmp_path, 
         kill_tree(launcher)
         raise
     finally:
-        if by_hand.poll() is None:
-            by_hand.send_signal(signal.SIGINT)
-        try:
-            by_hand.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            by_hand.kill()
-            by_hand.wait()
+        interrupt(by_hand)
     assert launcher.returncode == 0, err
     assert json.loads(out) == in_process.summary()
 

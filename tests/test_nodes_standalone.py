@@ -8,7 +8,6 @@ process is the rest of the graph (rclpy, its own context and ROS_DOMAIN_ID).
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -21,6 +20,8 @@ from teg_ros import simulate
 from teg_ros.cycles import load_cycle
 from teg_ros.params import scenario_parameters
 from teg_ros.ros_env import isolated_env, qos_latched, qos_lossless
+
+from procs import interrupt
 
 VENV = Path(sys.prefix)
 TIMEOUT_S = 40.0
@@ -77,13 +78,7 @@ def start(exe: Path, env: dict, *ros_args: str) -> subprocess.Popen:
 
 
 def stop(proc: subprocess.Popen) -> str:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    interrupt(proc)
     return proc.stdout.read().decode(errors="replace")
 
 
