@@ -114,6 +114,20 @@ def graph_run(ros_domain_lease, tmp_path_factory, short_cycle):
 
 
 @pytest.fixture(scope="module")
+def small_window_bag(ros_domain_lease, tmp_path_factory, short_cycle):
+    """A bag of the short cycle recorded with 32 steps in flight. At the default window
+    (2048) the whole short run is in flight at once: a loaded recorder may then get each
+    topic's messages nearly together, so that no cut of the file holds a step complete
+    before the very end (1 run in 9 beside two CPU hogs)."""
+    env = isolated_env(ros_domain_lease())
+    bag = tmp_path_factory.mktemp("graph_window_32") / "bag"
+    res = run_teg_ros(["graph", "--cycle", str(short_cycle), "--scenario", "S1", "--bag", str(bag), "--json",
+                       "--no-progress", "--window", "32"], env)
+    assert res.returncode == 0, res.stderr[-4000:]
+    return bag
+
+
+@pytest.fixture(scope="module")
 def in_process(short_cycle):
     return simulate.simulate(str(short_cycle), "S1")
 
@@ -176,14 +190,14 @@ def test_analyze_cli_on_graph_bag(graph_run, tmp_path):
     assert pngs == ["exhaust_temperatures.png", "fuel_rates.png", "speed.png", "teg_power.png"]
 
 
-def test_analyze_truncated_graph_bag(graph_run, in_process, tmp_path):
+def test_analyze_truncated_graph_bag(small_window_bag, in_process, tmp_path):
     """Cut the bag's MCAP at several points: each time analyze names the file and the
     damage, and gives the steps complete before it, equal to the in-process ones. (The
     recorder writes messages as they arrive: with many steps in flight the early part of
     the file holds the first topics' messages of those steps and the last topic's later;
-    a cut may leave no step complete.)"""
+    a cut may leave no step complete. Hence the bag of a small window: small_window_bag.)"""
     bag = tmp_path / "bag"
-    shutil.copytree(graph_run["bag"], bag)
+    shutil.copytree(small_window_bag, bag)
     mcap = next(bag.glob("*.mcap"))
     data = mcap.read_bytes()
     complete = []
