@@ -321,6 +321,25 @@ def test_silence_advances_the_stream_and_goes_stale():
     assert proc.counts["out_of_order"] == 1
 
 
+def test_silence_after_the_runs_last_step_is_no_gap():
+    """A DAQ that stops once it has sent the run's last step leaves no gap, however late the
+    graph pumps; silence that begins within the run counts only the samples due in it."""
+    proc = daq.DaqProcessor(cmap(hold_max_samples=2, resample="hold"), time_origin=0.0)
+    proc.set_rate(10.0, n_steps=3)  # steps at 0.0, 0.1, 0.2
+    for k in range(4):
+        feed(proc, k / 10)
+    proc.silence(2.5)  # 2.2 s of silence after the last sample, all of it after the run
+    assert proc.counts["gaps"] == 0 and proc.counts["missing_samples"] == 0
+    assert [s.step for s in proc.pop_steps(2)] == [0, 1, 2] and not proc.stopped
+
+    short = daq.DaqProcessor(cmap(hold_max_samples=2, resample="hold"), time_origin=0.0)
+    short.set_rate(10.0, n_steps=6)  # the last step at 0.5 s
+    feed(short, 0.0)
+    feed(short, 0.1)
+    short.silence(3.0)  # the samples of 0.2 .. 0.5 s are missing; those after the run are not counted
+    assert short.counts["gaps"] == 1 and short.counts["missing_samples"] == 4
+
+
 def test_end_of_input_holds_then_stops():
     proc = daq.DaqProcessor(cmap(hold_max_samples=2, resample="linear"), 10.0, time_origin=0.0)
     for k in range(3):

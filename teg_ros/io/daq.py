@@ -175,7 +175,7 @@ class DaqProcessor:
     """Samples in (any order, any quality), steps out. Not thread-safe: lock around it.
 
     ``rate_hz``: the graph's step rate (may be set later with :meth:`set_rate`, before the
-    first step). ``time_origin``: the DAQ time of step 0; None takes the first accepted
+    first step, with the run's step count: silence after the run's last step is no gap). ``time_origin``: the DAQ time of step 0; None takes the first accepted
     sample's time. ``allow_from``: source addresses accepted (empty: any).
     ``max_datagram_bytes``: larger datagrams are dropped. Feed with :meth:`feed_datagram`
     or :meth:`feed_sample`; take the steps with :meth:`pop_steps`."""
@@ -199,6 +199,7 @@ class DaqProcessor:
         self.t_last: float | None = None  # last accepted sample
         self.t_stream: float = -math.inf  # nothing at or before this time can still come
         self.missing_done = 0  # missing samples already accounted after t_last (silence)
+        self.n_steps: int | None = None  # the run's steps, when known (set_rate)
         self.next_step = 0
         self.held_steps = 0
         self.stale_steps = 0
@@ -213,10 +214,11 @@ class DaqProcessor:
         """Begin accepting samples (the graph's step 0 is there); earlier ones were before_start."""
         self.accepting = True
 
-    def set_rate(self, rate_hz: float) -> None:
+    def set_rate(self, rate_hz: float, n_steps: int | None = None) -> None:
         if self.next_step and rate_hz != self.rate_hz:
             raise ValueError("the step rate cannot change after the first step")
         self.rate_hz = float(rate_hz)
+        self.n_steps = n_steps
 
     def feed_datagram(self, data: bytes, addr: Any = None) -> None:
         self.counts["received"] += 1
@@ -325,10 +327,20 @@ class DaqProcessor:
         none at or before ``t_now`` will be accepted any more."""
         if self.t_last is None or t_now <= self.t_stream:
             return
-        missing = int(math.floor((t_now - self.t_last) * self.cmap.sample_rate_hz + 1e-9))
-        if (t_now - self.t_last) > GAP_PERIODS * self.period and missing > self.missing_done:
+        t_end = self._run_end()
+        if self.t_stream >= t_end:
+            return  # the stream covered the run's last step: a DAQ stopped after it leaves no gap in the run
+        t_count = min(t_now, t_end)  # count only the samples due within the run
+        missing = int(math.floor((t_count - self.t_last) * self.cmap.sample_rate_hz + 1e-9))
+        if (t_count - self.t_last) > GAP_PERIODS * self.period and missing > self.missing_done:
             self._account_missing(self.t_last, missing)
         self.t_stream = t_now
+
+    def _run_end(self) -> float:
+        """The DAQ time of the run's last step (inf while the run's length or origin is unknown)."""
+        if self.n_steps is None or self.t0 is None or self.rate_hz is None:
+            return math.inf
+        return self.step_time(self.n_steps - 1)
 
     def end_of_input(self) -> None:
         """The input is over (end of a file): every later sample is missing."""

@@ -463,7 +463,7 @@ class DaqBridge:
         if not self.member.join(msg) or self.n_steps is not None:
             return
         with self.lock:
-            self.proc.set_rate(float(msg.rate_hz))
+            self.proc.set_rate(float(msg.rate_hz), int(msg.steps))
         self.n_steps = int(msg.steps)
         self.log.info(f"run: {msg.cycle} / {msg.scenario}, {msg.steps} steps at {msg.rate_hz:g} Hz")
 
