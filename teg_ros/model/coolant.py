@@ -18,6 +18,7 @@ teg_ros.model.kernels_thermal.coolant.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -68,6 +69,11 @@ class CoolantParams:
         """(scalar record, per-variant table) for teg_ros.model.kernels (teg_ros.model.records)."""
         return self.kernel
 
+    @functools.cached_property
+    def step_pack(self) -> tuple:
+        """kernel_pack with its scalar record as one row (records.row): the one-step kernels' form."""
+        return (records.row(self.kernel_pack[0]),) + tuple(self.kernel_pack[1:])
+
 
 @dataclass(frozen=True)
 class CoolantStep:
@@ -83,9 +89,9 @@ def coolant_step(c: CoolantParams, t_col_k, fuel_rate_kg_s, dt_s: float, pump_po
     implicitly in T_col together with the thermostat opening). pump_power_w: the TEG
     pump's power, default integration.pump_power_w."""
     from teg_ros.model import kernels as KN
-    cs, cpt = c.kernel_pack
+    cs_row, cpt = c.step_pack
     if pump_power_w is not None:
         cpt = records.with_values(cpt, integration_pump_power_w=pump_power_w)
     shape, (t_col, fuel) = KN.points(cpt.shape[0], t_col_k, fuel_rate_kg_s)
-    out = KN.coolant_kernel(cs, cpt, t_col, fuel, float(dt_s))
-    return CoolantStep(*(x.reshape(shape) for x in out))
+    out = KN.coolant_kernel(cs_row, cpt, t_col, fuel, float(dt_s))
+    return CoolantStep(*KN.shaped(out, shape))

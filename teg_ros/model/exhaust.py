@@ -143,6 +143,11 @@ class ExhaustParams:
         (teg_ros.model.records): the segment table's fields are this class's per-segment arrays."""
         return self.kernel + (records.table({n: getattr(self, n) for n in SEGMENT_TABLE}),)
 
+    @functools.cached_property
+    def step_pack(self) -> tuple:
+        """kernel_pack with its scalar record as one row (records.row): the one-step kernels' form."""
+        return (records.row(self.kernel_pack[0]),) + tuple(self.kernel_pack[1:])
+
 
 @dataclass(frozen=True)
 class ExhaustStep:
@@ -166,7 +171,7 @@ def exhaust_step(e: ExhaustParams, wall_temps_k, fuel_rate_kg_s, vehicle_speed_m
     """Advance the exhaust line by one step of dt_s for every variant (the rows of
     wall_temps_k, or of the broadcast inputs): the compiled kernels_thermal.exhaust."""
     from teg_ros.model import kernels as KN
-    es, ept, seg = e.kernel_pack
+    es_row, ept, seg = e.step_pack
     walls = np.atleast_2d(np.asarray(wall_temps_k, dtype=float))
     if walls.shape[-1] != e.n_nodes:
         # the kernel indexes the nodes unchecked: a wrong state shape must not reach it
@@ -174,8 +179,8 @@ def exhaust_step(e: ExhaustParams, wall_temps_k, fuel_rate_kg_s, vehicle_speed_m
                          "start from exhaust.initial_wall_temps (a catalyst has two nodes: substrate and can)")
     (n,), (fuel, speed, t_eng, _) = KN.points(ept.shape[0], fuel_rate_kg_s, vehicle_speed_m_s, engine_temp_k,
                                               walls[:, 0])
-    walls = KN.f64(np.broadcast_to(walls, (n, e.n_nodes)))
-    out, new = KN.exhaust_kernel(es, ept, seg, walls, fuel, speed, t_eng, float(ambient_temp_k), float(dt_s))
+    walls = KN.f64(walls if walls.shape == (n, e.n_nodes) else np.broadcast_to(walls, (n, e.n_nodes)))
+    out, new = KN.exhaust_kernel(es_row, ept, seg, walls, fuel, speed, t_eng, float(ambient_temp_k), float(dt_s))
     return ExhaustStep(out[0], out[1], out[2], new[:, e.n_segments - 1].copy(), new, out[3], out[4], out[5])
 
 

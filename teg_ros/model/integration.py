@@ -17,6 +17,7 @@ The equations are the compiled teg_ros.model.kernels_vehicle.electrical_of.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -78,6 +79,11 @@ class IntegrationParams:
         """(scalar record, per-variant table) for teg_ros.model.kernels (teg_ros.model.records)."""
         return self.kernel
 
+    @functools.cached_property
+    def step_pack(self) -> tuple:
+        """kernel_pack with its scalar record as one row (records.row): the one-step kernels' form."""
+        return (records.row(self.kernel_pack[0]),) + tuple(self.kernel_pack[1:])
+
 
 @dataclass(frozen=True)
 class ElectricalStep:
@@ -111,12 +117,12 @@ def electrical_step(ip: IntegrationParams, effects: frozenset[str], power_teg_ou
     broadcast inputs (the compiled kernels_vehicle.electrical). pump_power_w: the pump power the
     TEG step ran (the optimal-pump choice); default integration.pump_power_w."""
     from teg_ros.model import kernels as KN
-    isc, ipt = ip.kernel_pack
+    isc_row, ipt = ip.step_pack
     pump = ip.pump_power_w if pump_power_w is None else pump_power_w
     shape, args = KN.points(ipt.shape[0], power_teg_out_w, pressure_drop_pa, engine_speed_rad_s, torque_baseline_nm,
                             torque_added_mass_nm, pump)
-    out = KN.electrical_kernel(isc, ipt, effect_flags(effects), *args)
-    return ElectricalStep(*(x.reshape(shape) for x in out))
+    out = KN.electrical_kernel(isc_row, ipt, effect_flags(effects), *args)
+    return ElectricalStep(*KN.shaped(out, shape))
 
 
 def fuel_saving_pct(fuel_baseline_kg, fuel_teg_kg):

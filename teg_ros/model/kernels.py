@@ -95,17 +95,39 @@ def points(k: int, *values) -> tuple[tuple[int, ...], list[np.ndarray]]:
     each input flattened to a contiguous float64 vector of that size: the elementwise
     calling convention of the batched kernels."""
     arrs = [np.asarray(v, dtype=np.float64) for v in values]
+    if k <= 1 and all(a.size == 1 and a.ndim <= 1 for a in arrs):
+        # one point (a node's step): no broadcasting to do; np.broadcast_to would cost ~10 us
+        # per input, as much as the kernel itself (a kernel only reads its inputs: no copy)
+        return ((1,) if any(a.ndim for a in arrs) else ()), [f64(a.reshape(1)) for a in arrs]
     shape = np.broadcast_shapes(*(a.shape for a in arrs), *(((k,),) if k > 1 else ()))
     return shape, [f64(np.broadcast_to(a, shape).reshape(-1)) for a in arrs]
+
+
+def points_of(x, shape: tuple[int, ...], dtype) -> np.ndarray:
+    """``x`` broadcast to ``shape`` (from points) as a contiguous vector of ``dtype``: the
+    prescribed gear and the fuel-cut flag beside points' float inputs."""
+    a = np.asarray(x, dtype=dtype)
+    if a.size == 1 and len(shape) <= 1 and (not shape or shape[0] == 1):
+        return a.reshape(1)  # one point: no broadcasting to do (points)
+    return np.ascontiguousarray(np.broadcast_to(a, shape).reshape(-1))
+
+
+def shaped(arrays, shape: tuple[int, ...]) -> list[np.ndarray]:
+    """The kernel's (V,) outputs in the shape of the inputs (points)."""
+    if len(shape) == 1:
+        return list(arrays)  # already (V,)
+    return [x.reshape(shape) for x in arrays]
 
 
 # -- the batched kernels of one step (what the nodes call) -------------------------------------
 
 @njit(cache=True, error_model="numpy")
-def engine_kernel(vs, vpt, gears, fl_w, fl_t, fmap, added, speed, accel, grade, prescribed, t_eng):
+def engine_kernel(vs_row, vpt, gears, fl_w, fl_t, fmap, added, speed, accel, grade, prescribed, t_eng):
     """engine() at every point (V,) of added mass, speed, acceleration, grade, prescribed
     gear and engine temperature. Returns (floats (6, V): omega, tq_ic, tq_mass, fuel, tq_w, omega_w; gear (V,)
-    int64; flags (2, V) bool: fuel_cut, exceeded)."""
+    int64; flags (2, V) bool: fuel_cut, exceeded). vs_row: the scalar record as a one-row
+    array (records.row), as every kernel of one step takes it."""
+    vs = vs_row[0]
     n_var = speed.shape[0]
     f = np.empty((6, n_var))
     gear = np.empty(n_var, dtype=np.int64)
@@ -127,7 +149,8 @@ def engine_kernel(vs, vpt, gears, fl_w, fl_t, fmap, added, speed, accel, grade, 
 
 
 @njit(cache=True, error_model="numpy")
-def coolant_kernel(cs, cpt, t_col, fuel, dt):
+def coolant_kernel(cs_row, cpt, t_col, fuel, dt):
+    cs = cs_row[0]
     n_var = t_col.shape[0]
     out = np.empty((4, n_var))
     for v in range(n_var):
@@ -141,8 +164,9 @@ def coolant_kernel(cs, cpt, t_col, fuel, dt):
 
 
 @njit(cache=True, error_model="numpy")
-def exhaust_kernel(es, ept, seg, walls, fuel, speed, t_eng, t_amb, dt):
+def exhaust_kernel(es_row, ept, seg, walls, fuel, speed, t_eng, t_amb, dt):
     """exhaust() of every variant (V,): walls (V, n_nodes), fuel, speed, t_eng (V,)."""
+    es = es_row[0]
     n_var = walls.shape[0]
     out = np.empty((6, n_var))
     walls_new = np.empty_like(walls)
@@ -155,7 +179,8 @@ def exhaust_kernel(es, ept, seg, walls, fuel, speed, t_eng, t_amb, dt):
 
 
 @njit(cache=True, error_model="numpy")
-def electrical_kernel(isc, ipt, flags, p_out, dp, omega, tq_base, tq_added, pump_w):
+def electrical_kernel(isc_row, ipt, flags, p_out, dp, omega, tq_base, tq_added, pump_w):
+    isc = isc_row[0]
     n_var = p_out.shape[0]
     out = np.empty((N_ELEC, n_var))
     for v in range(n_var):
@@ -167,10 +192,11 @@ def electrical_kernel(isc, ipt, flags, p_out, dp, omega, tq_base, tq_added, pump
 
 
 @njit(cache=True, error_model="numpy")
-def teg_controlled_kernel(osc, hot, cold, current, m_exh, t_in, m_cool, t_cool_in, dt, tpt, tsc, tpolys, ipt,
+def teg_controlled_kernel(osc_row, hot, cold, current, m_exh, t_in, m_cool, t_cool_in, dt, tpt, tsc_row, tpolys, ipt,
                           t_amb):
     """The TEG step of every variant (teg_controlled). Returns (out (V, N_OUT), hot_new,
     cold_new (V, n_seg), ctl (V, N_CTL))."""
+    osc, tsc = osc_row[0], tsc_row[0]
     n_var, n_seg = hot.shape
     out = np.empty((n_var, TK.N_OUT))
     hot_new = np.empty_like(hot)
@@ -188,7 +214,8 @@ def teg_controlled_kernel(osc, hot, cold, current, m_exh, t_in, m_cool, t_cool_i
 
 
 @njit(cache=True, error_model="numpy")
-def fuel_kernel(vs, vpt, fl_w, fl_t, fmap, torque, omega, fuel_cut, t_eng):
+def fuel_kernel(vs_row, vpt, fl_w, fl_t, fmap, torque, omega, fuel_cut, t_eng):
+    vs = vs_row[0]
     n_var = torque.shape[0]
     out = np.empty(n_var)
     for v in range(n_var):

@@ -22,6 +22,7 @@ and ranges are declared in teg_ros.model.declarations.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -98,3 +99,8 @@ class OptionParams:
         """The scalar record for teg_ros.model.kernels (teg_ros.model.records): the declared options
         and bypass_rule, 0 off, 1 the hot-side limit, 2 that and the catalyst's light-off."""
         return self.kernel
+
+    @functools.cached_property
+    def step_pack(self) -> np.ndarray:
+        """kernel_pack as one row (records.row): the one-step kernels' form."""
+        return records.row(self.kernel)

@@ -32,6 +32,13 @@ def record(values: Mapping[str, Any]) -> np.record:
     return np.array([tuple(float(v) for v in values.values())], dtype).view(np.recarray)[0]
 
 
+def row(rec: np.record) -> np.ndarray:
+    """A scalar record as a one-row structured array, the form every kernel of one step
+    takes (teg_ros.model.kernels): numba types a record argument in ~4.5 us per call, a
+    one-row array in ~0.5 us (a node calls one or two kernels per step)."""
+    return np.array([rec.item()], dtype=_dtype(rec.dtype.names))
+
+
 def table(values: Mapping[str, Any]) -> np.ndarray:
     """A (k,) structured array of float64 fields from name -> scalar or (k,) values; k = 1
     when all are scalars."""

@@ -136,9 +136,9 @@ def teg_step(model: Model, state: teg_model.TegState, exhaust: exhaust_model.Exh
     cold = state.cold_k
     cold = KN.f64(cold) if np.shape(cold) == hot.shape else KN.f64(np.broadcast_to(cold, hot.shape))
     out, hot_new, cold_new, ctl = KN.teg_controlled_kernel(
-        model.options.kernel_pack, hot, cold, _vec(state.current_a, n), _vec(exhaust.mass_flow_kg_s, n),
+        model.options.step_pack, hot, cold, _vec(state.current_a, n), _vec(exhaust.mass_flow_kg_s, n),
         _vec(exhaust.teg_inlet_temp_k, n), _vec(coolant.teg_coolant_mass_flow_kg_s, n),
-        _vec(coolant.teg_coolant_inlet_temp_k, n), float(dt_s), t.kernel_variants, t.kernel_scalars,
+        _vec(coolant.teg_coolant_inlet_temp_k, n), float(dt_s), t.kernel_variants, t.step_scalars,
         t.kernel_polys, ipt, float(model.ambient_temp_k))
     return teg_model.step_from_kernel(
         out, hot_new, cold_new,
@@ -371,17 +371,17 @@ def fuel_with_effects(model: Model, series: Series, mask: np.ndarray, dt: float,
     not depend on which effects are charged."""
     v = variant
     s = lambda key: series[key][mask, v]  # noqa: E731
-    isc, ipt = model.integration.kernel_pack
-    vs, vpt, _, fl_w, fl_t, fmap = model.vehicle.kernel_pack
+    isc_row, ipt = model.integration.step_pack
+    vs_row, vpt, _, fl_w, fl_t, fmap = model.vehicle.step_pack
     omega = KN.f64(s("engine.engine_speed_rad_s"))
-    elec = KN.electrical_kernel(isc, ipt[v:v + 1] if ipt.shape[0] > 1 else ipt, effect_flags(effects),
+    elec = KN.electrical_kernel(isc_row, ipt[v:v + 1] if ipt.shape[0] > 1 else ipt, effect_flags(effects),
                                 KN.f64(s("teg.power_out_w")), KN.f64(s("teg.pressure_drop_pa")), omega,
                                 KN.f64(s("engine.torque_baseline_nm")), KN.f64(s("engine.torque_added_mass_nm")),
                                 KN.f64(s("teg.pump_power_w")))
     # the engine's friction saw the coolant temperature of the step before (run_kernel's order)
     t_col = series["coolant.engine_coolant_temp_k"][:, v]
     t_before = KN.f64(np.concatenate(([float(model.ambient_temp_k)], t_col[:-1]))[mask])
-    rate = KN.fuel_kernel(vs, vpt[v:v + 1] if vpt.shape[0] > 1 else vpt, fl_w, fl_t, fmap, elec[7], omega,
+    rate = KN.fuel_kernel(vs_row, vpt[v:v + 1] if vpt.shape[0] > 1 else vpt, fl_w, fl_t, fmap, elec[7], omega,
                           s("engine.fuel_cut") != 0.0, t_before)
     base = np.cumsum(s("engine.fuel_rate_baseline_kg_s") * dt)[-1]
     teg = np.cumsum(rate * dt)[-1]

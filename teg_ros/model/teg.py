@@ -34,6 +34,7 @@ The equations are the compiled stages of teg_ros.model.teg_kernel; teg_step here
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,6 +70,11 @@ class TegParams:
     kernel_scalars: np.record     # teg_ros.model.records: what teg_kernel reads as sc.<name>
     kernel_variants: np.ndarray   # its per-variant table (k,)
     kernel_polys: np.ndarray
+
+    @functools.cached_property
+    def step_scalars(self) -> np.ndarray:
+        """kernel_scalars as one row (records.row): the one-step kernels' form."""
+        return records.row(self.kernel_scalars)
 
     @property
     def modules_per_seg_channel(self) -> int:

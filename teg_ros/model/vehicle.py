@@ -16,11 +16,13 @@ checks the table and packs it into the one float64 vector the kernels read (fmap
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from teg_ros.errors import InputError
+from teg_ros.model import records
 from teg_ros.model.params import ParameterSet
 
 
@@ -104,6 +106,11 @@ class VehicleParams:
         """(scalar record, per-variant table, gear ratios, full-load speeds, full-load
         torques, fuel-map table) for teg_ros.model.kernels (teg_ros.model.records)."""
         return self.kernel
+
+    @functools.cached_property
+    def step_pack(self) -> tuple:
+        """kernel_pack with its scalar record as one row (records.row): the one-step kernels' form."""
+        return (records.row(self.kernel_pack[0]),) + tuple(self.kernel_pack[1:])
 
 
 def _table_of(p: ParameterSet, name: str, fix: str) -> np.ndarray:
@@ -209,21 +216,21 @@ def engine_step(v: VehicleParams, speed_m_s, accel_m_s2, grade_rad, prescribed_g
     the engine coolant temperature of the step before (its friction,
     kernels_vehicle.friction_warmup); None is a fully warm engine."""
     from teg_ros.model import kernels as KN
-    vs, vpt, gears, fl_w, fl_t, fmap = v.kernel_pack
-    t_eng = vs.engine_friction_warm_temp_k if engine_temp_k is None else engine_temp_k
+    vs_row, vpt, gears, fl_w, fl_t, fmap = v.step_pack
+    t_eng = v.kernel_pack[0].engine_friction_warm_temp_k if engine_temp_k is None else engine_temp_k
     shape, (speed, accel, grade, added, t_eng) = KN.points(vpt.shape[0], speed_m_s, accel_m_s2, grade_rad,
                                                            added_mass_kg, t_eng)
-    gear = np.ascontiguousarray(np.broadcast_to(np.asarray(prescribed_gear, dtype=np.int64), shape).reshape(-1))
-    f, g, flags = KN.engine_kernel(vs, vpt, gears, fl_w, fl_t, fmap, added, speed, accel, grade, gear, t_eng)
-    return EngineStep(*(x.reshape(shape) for x in (f[0], f[1], f[2], g, flags[0], f[3], f[4], f[5], flags[1])))
+    gear = KN.points_of(prescribed_gear, shape, np.int64)
+    f, g, flags = KN.engine_kernel(vs_row, vpt, gears, fl_w, fl_t, fmap, added, speed, accel, grade, gear, t_eng)
+    return EngineStep(*KN.shaped((f[0], f[1], f[2], g, flags[0], f[3], f[4], f[5], flags[1]), shape))
 
 
 def fuel_rate_kg_s(v: VehicleParams, torque_nm, omega_rad_s, fuel_cut, engine_temp_k=None) -> np.ndarray:
     """Eq. 3 (the vehicle's fuel map, kernels_vehicle.fuel_rate) at every point of the
     broadcast inputs; engine_temp_k as engine_step's (None: fully warm)."""
     from teg_ros.model import kernels as KN
-    vs, vpt, _, fl_w, fl_t, fmap = v.kernel_pack
-    t_eng = vs.engine_friction_warm_temp_k if engine_temp_k is None else engine_temp_k
+    vs_row, vpt, _, fl_w, fl_t, fmap = v.step_pack
+    t_eng = v.kernel_pack[0].engine_friction_warm_temp_k if engine_temp_k is None else engine_temp_k
     shape, (torque, omega, t_eng) = KN.points(vpt.shape[0], torque_nm, omega_rad_s, t_eng)
-    cut = np.ascontiguousarray(np.broadcast_to(np.asarray(fuel_cut, dtype=np.bool_), shape).reshape(-1))
-    return KN.fuel_kernel(vs, vpt, fl_w, fl_t, fmap, torque, omega, cut, t_eng).reshape(shape)
+    cut = KN.points_of(fuel_cut, shape, np.bool_)
+    return KN.fuel_kernel(vs_row, vpt, fl_w, fl_t, fmap, torque, omega, cut, t_eng).reshape(shape)
