@@ -86,9 +86,14 @@ def teg_ros_cmd(*args: str) -> list[str]:
     return ([TEG_ROS] if TEG_ROS else [sys.executable, "-m", "teg_ros.cli"]) + list(args)
 
 
+def start_teg_ros(*args: str, env: dict, text: bool = False) -> subprocess.Popen:
+    """`teg-ros ARGS` started in the checkout, its stdout and stderr piped, no stdin."""
+    return subprocess.Popen(teg_ros_cmd(*args), env=env, cwd=str(REPO), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=text)
+
+
 def run_teg_ros(args: list[str], env: dict, timeout: float = RUN_TIMEOUT_S) -> subprocess.CompletedProcess:
-    proc = subprocess.Popen(teg_ros_cmd(*args), env=env, cwd=str(REPO), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
+    proc = start_teg_ros(*args, env=env, text=True)
     try:
         out, err = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
@@ -267,9 +272,7 @@ def test_killed_node_is_named_and_bag_stays_readable(ros_domain_id, tmp_path):
     csv = cycle_csv(tmp_path / "coldshort.csv", 30, "cold")
     bag = tmp_path / "bag"
     env = isolated_env(ros_domain_id)
-    proc = subprocess.Popen(teg_ros_cmd("graph", "--cycle", str(csv), "--bag", str(bag), "--realtime", "--json"),
-                            env=env, cwd=str(REPO), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            stdin=subprocess.DEVNULL)
+    proc = start_teg_ros("graph", "--cycle", str(csv), "--bag", str(bag), "--realtime", "--json", env=env)
     try:
         lines = _wait_for_line(proc, _progress_at_least(30), 60)  # 10 % done, paced at 10 Hz
         victims = [p for p in children_of(proc.pid) if "teg_ros.ros.nodes.teg " in cmdline(p) + " "]
@@ -381,11 +384,9 @@ def test_a_node_started_by_hand_replaces_the_launchers(ros_domain_id, tmp_path, 
     """--nodes without teg: the launcher waits for a TEG node; one started by hand (its
     console script, same domain) takes its place and the run is the in-process one."""
     env = isolated_env(ros_domain_id)
-    launcher = subprocess.Popen(teg_ros_cmd("graph", "--cycle", str(short_cycle), "--bag", str(tmp_path / "bag"),
-                                            "--nodes", "player,engine,coolant,exhaust,electrical,fuel", "--json",
-                                            "--no-progress"),
-                                env=env, cwd=str(REPO), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                stdin=subprocess.DEVNULL, text=True)
+    launcher = start_teg_ros("graph", "--cycle", str(short_cycle), "--bag", str(tmp_path / "bag"),
+                             "--nodes", "player,engine,coolant,exhaust,electrical,fuel", "--json",
+                             "--no-progress", env=env, text=True)
     exe = VENV_BIN / "teg-ros-teg"
     by_hand = subprocess.Popen([str(exe) if exe.exists() else sys.executable,
                                 *([] if exe.exists() else ["-m", "teg_ros.ros.nodes.teg"]),
@@ -407,9 +408,7 @@ def test_a_node_started_by_hand_replaces_the_launchers(ros_domain_id, tmp_path, 
 def test_ctrl_c_stops_cleanly(ros_domain_id, tmp_path, short_cycle):
     env = isolated_env(ros_domain_id)
     bag = tmp_path / "bag"
-    proc = subprocess.Popen(teg_ros_cmd("graph", "--cycle", str(short_cycle), "--bag", str(bag), "--realtime"),
-                            env=env, cwd=str(REPO), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            stdin=subprocess.DEVNULL)
+    proc = start_teg_ros("graph", "--cycle", str(short_cycle), "--bag", str(bag), "--realtime", env=env)
     try:
         _wait_for_line(proc, _progress_at_least(50), 60)
         proc.send_signal(signal.SIGINT)
@@ -481,10 +480,8 @@ def test_a_second_launcher_in_the_domain_refuses_and_the_first_stays_exact(ros_d
     result."""
     env = isolated_env(ros_domain_id)
     cold = cycle_csv(tmp_path / "cold20.csv", 20, "cold")  # a cold start runs the cycle once: 20 s
-    first = subprocess.Popen(teg_ros_cmd("graph", "--cycle", str(cold), "--scenario", "S1", "--bag",
-                                         str(tmp_path / "first"), "--json", "--realtime"),
-                             env=env, cwd=str(REPO), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             stdin=subprocess.DEVNULL, text=True)
+    first = start_teg_ros("graph", "--cycle", str(cold), "--scenario", "S1", "--bag",
+                          str(tmp_path / "first"), "--json", "--realtime", env=env, text=True)
     try:
         _wait_for_line(first, _progress_at_least(1), RUN_TIMEOUT_S)  # its nodes run
         t0 = time.monotonic()
@@ -525,11 +522,9 @@ def test_the_launcher_names_the_command_of_a_node_to_start_by_hand(ros_domain_id
     command that starts the node into this run; run as printed, it gives the exact result."""
     env = isolated_env(ros_domain_id)
     env["PATH"] = f"{VENV_BIN}{os.pathsep}{env.get('PATH', '')}"
-    launcher = subprocess.Popen(teg_ros_cmd("graph", "--cycle", str(short_cycle), "--bag", str(tmp_path / "bag"),
-                                            "--nodes", "player,engine,coolant,exhaust,electrical,fuel", "--json",
-                                            "--no-progress"),
-                                env=env, cwd=str(REPO), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                stdin=subprocess.DEVNULL, text=True)
+    launcher = start_teg_ros("graph", "--cycle", str(short_cycle), "--bag", str(tmp_path / "bag"),
+                             "--nodes", "player,engine,coolant,exhaust,electrical,fuel", "--json",
+                             "--no-progress", env=env, text=True)
     by_hand = None
     try:
         lines = _wait_for_line(launcher, "for node 'teg', to be started by hand", RUN_TIMEOUT_S)
@@ -554,11 +549,9 @@ def test_a_stalled_run_names_what_each_node_waits_for(ros_domain_id, tmp_path):
     env = isolated_env(ros_domain_id)
     env["PATH"] = f"{VENV_BIN}{os.pathsep}{env.get('PATH', '')}"
     cold = cycle_csv(tmp_path / "cold60.csv", 60, "cold")
-    launcher = subprocess.Popen(teg_ros_cmd("graph", "--cycle", str(cold), "--bag", str(tmp_path / "bag"),
-                                            "--realtime", "--stall-timeout", "12", "--keep-logs",
-                                            "--nodes", "player,engine,coolant,teg,electrical,fuel"),
-                                env=env, cwd=str(REPO), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                stdin=subprocess.DEVNULL, text=True)
+    launcher = start_teg_ros("graph", "--cycle", str(cold), "--bag", str(tmp_path / "bag"),
+                             "--realtime", "--stall-timeout", "12", "--keep-logs",
+                             "--nodes", "player,engine,coolant,teg,electrical,fuel", env=env, text=True)
     exhaust = None
     try:
         lines = _wait_for_line(launcher, "for node 'exhaust', to be started by hand", RUN_TIMEOUT_S)

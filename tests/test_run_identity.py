@@ -14,8 +14,8 @@ from teg_ros.model import simulate
 from teg_ros.ros.ros_env import isolated_env
 
 from procs import interrupt
-from test_graph import REPO, RUN_TIMEOUT_S, VENV_BIN, _progress_at_least, _start_printed_command, \
-    _wait_for_line, cycle_csv, kill_tree, run_teg_ros, teg_ros_cmd
+from test_graph import RUN_TIMEOUT_S, VENV_BIN, _progress_at_least, _start_printed_command, \
+    _wait_for_line, cycle_csv, kill_tree, run_teg_ros, start_teg_ros
 
 #: A forgotten bench script: a node of another name publishing /exhaust (the graph's exhaust
 #: node publishes it too) -- N_NO_ID messages without a run id, N_OTHER of another run.
@@ -52,10 +52,8 @@ def test_a_stray_publisher_mid_run_is_dropped_counted_and_named(ros_domain_id, t
     cycle = cycle_csv(tmp_path / "cold30.csv", 30, "cold")
     n_no_id, n_other, other_id = 40, 10, 4242
     bag = tmp_path / "bag"
-    launcher = subprocess.Popen(teg_ros_cmd("graph", "--cycle", str(cycle), "--bag", str(bag), "--realtime",
-                                            "--rate", "20", "--json"),
-                                env=env, cwd=str(REPO), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                stdin=subprocess.DEVNULL, text=True)
+    launcher = start_teg_ros("graph", "--cycle", str(cycle), "--bag", str(bag), "--realtime",
+                             "--rate", "20", "--json", env=env, text=True)
     stray = None
     try:
         _wait_for_line(launcher, _progress_at_least(40), RUN_TIMEOUT_S)
@@ -90,11 +88,9 @@ def test_a_node_by_hand_with_other_parameters_is_refused_and_one_with_the_runs_j
     env = isolated_env(ros_domain_id)
     env["PATH"] = f"{VENV_BIN}{os.pathsep}{env.get('PATH', '')}"
     cycle = cycle_csv(tmp_path / "hot25.csv", 25, "hot")
-    launcher = subprocess.Popen(teg_ros_cmd("graph", "--cycle", str(cycle), "--bag", str(tmp_path / "bag"),
-                                            "--set", "teg.modules_across_flow=8", "--json", "--no-progress",
-                                            "--nodes", "player,engine,coolant,exhaust,electrical,fuel"),
-                                env=env, cwd=str(REPO), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                stdin=subprocess.DEVNULL, text=True)
+    launcher = start_teg_ros("graph", "--cycle", str(cycle), "--bag", str(tmp_path / "bag"),
+                             "--set", "teg.modules_across_flow=8", "--json", "--no-progress",
+                             "--nodes", "player,engine,coolant,exhaust,electrical,fuel", env=env, text=True)
     by_hand = None
     try:
         lines = _wait_for_line(launcher, "for node 'teg', to be started by hand", RUN_TIMEOUT_S)
