@@ -128,4 +128,8 @@ def electrical_step(ip: IntegrationParams, effects: frozenset[str], power_teg_ou
 def fuel_saving_pct(fuel_baseline_kg, fuel_teg_kg):
     """Eq. 21."""
     base = np.asarray(fuel_baseline_kg, dtype=float)
+    if base.size == 1 and np.shape(fuel_teg_kg) == base.shape:
+        # one variant (the fuel node's step, ~7 us by np.where): the same IEEE operations on floats
+        b = base.item()
+        return np.full(base.shape, (b - float(np.asarray(fuel_teg_kg).item())) / b * 100.0 if b > 0.0 else 0.0)
     return np.where(base > 0.0, (base - np.asarray(fuel_teg_kg, dtype=float)) / np.where(base > 0, base, 1.0) * 100.0, 0.0)

@@ -61,22 +61,27 @@ class StepEncoder:
                 raise TegRosError(f"{msg_type}.{name}: not a base type; a step message holds flat fields only")
             convert = _BASE_TYPES.get(spec[0], int)
             self.fields.append((name, convert, convert()))
-        self._message = store.types[msg_type]
-        self._header = store.types["std_msgs/msg/Header"]
-        self._time = store.types["builtin_interfaces/msg/Time"]
+        # one message object, refilled by every encode (the typestore's classes are plain
+        # dataclasses): constructing the message, its Header and its Time cost ~2.9 us of an
+        # encode's ~9 us, and a node encodes each output message once per step
+        time_type, header_type = store.types["builtin_interfaces/msg/Time"], store.types["std_msgs/msg/Header"]
+        self._msg = store.types[msg_type](header_type(time_type(0, 0), ""), 0, 0,
+                                          *(default for _, _, default in self.fields))
         self._serialize = store.serialize_cdr
 
     def encode(self, source: Any, step: int, stamp: tuple[int, int]) -> bytes:
-        values = []
-        append = values.append
+        msg = self._msg
+        time_of = msg.header.stamp
+        time_of.sec, time_of.nanosec = stamp
+        msg.step = int(step)
+        msg.run_id = self.run_id
         is_dict = isinstance(source, dict)
         for name, convert, default in self.fields:
             value = source.get(name) if is_dict else getattr(source, name, None)
             if value is None:
-                append(default)
+                setattr(msg, name, default)
             else:
-                append(convert(value.item(0) if isinstance(value, ndarray) else value))
-        msg = self._message(self._header(self._time(*stamp), ""), int(step), self.run_id, *values)
+                setattr(msg, name, convert(value.item(0) if isinstance(value, ndarray) else value))
         return bytes(self._serialize(msg, self.msg_type))
 
 
@@ -87,9 +92,10 @@ class ClockEncoder:
 
     def __init__(self) -> None:
         store = msgs.typestore()
-        self._clock = store.types[self.msg_type]
-        self._time = store.types["builtin_interfaces/msg/Time"]
+        self._msg = store.types[self.msg_type](store.types["builtin_interfaces/msg/Time"](0, 0))  # refilled (StepEncoder)
         self._serialize = store.serialize_cdr
 
     def encode(self, stamp: tuple[int, int]) -> bytes:
-        return bytes(self._serialize(self._clock(self._time(*stamp)), self.msg_type))
+        msg = self._msg
+        msg.clock.sec, msg.clock.nanosec = stamp
+        return bytes(self._serialize(msg, self.msg_type))

@@ -15,6 +15,7 @@ from teg_ros.ros import msgs
 from teg_ros.ros.nodes.common import BY_HAND_SUFFIX, INPUTS_SUFFIX, PROGRESS_PERIOD_S, PROGRESS_SUFFIX, READY_DIR_ENV, \
     GraphError, _report_started, _steady_clock, _write_ready_file
 from teg_ros.ros.nodes.messages import msg_class
+from teg_ros.ros.run_identity import step_and_run_id
 
 CONTRACT_SUBSCRIBERS = {spec.topic: len(spec.subscribers) for spec in msgs.TOPICS}
 CONTRACT_SUBSCRIBER_NAMES = {spec.topic: frozenset(spec.subscribers) for spec in msgs.TOPICS}
@@ -240,12 +241,11 @@ class StepWindow:
     step k is sent only once /fuel has acknowledged step k - window; as fast as the
     acknowledgements come (``pace_hz`` None) or paced on the wall clock at ``pace_hz``
     steps per second. A subclass sets ``n_steps``, ``window``, ``pace_hz``, ``fuel_sub``
-    (``fuel_codec`` when /fuel arrives as CDR bytes), ``member`` (its run:
+    (raw: CDR bytes, or messages), ``member`` (its run:
     nodes.membership.RunMembership.own) and its LosslessPublishers
     ``clock_pub`` and ``cycle_pub``, implements ``send(k)`` and ``ready()`` (wait for its
     publishers' subscribers), and calls start_window."""
 
-    fuel_codec = None
     done_text = "steps"
 
     def start_window(self, node) -> None:
@@ -309,11 +309,13 @@ class StepWindow:
             self.timer.cancel()
 
     def _ack(self, msg) -> None:
-        if self.fuel_codec is not None:
-            msg = self.fuel_codec.decode(msg)
-        if msg.run_id != self.member.run_id and not self.member.accept("/fuel", int(msg.run_id)):
+        if isinstance(msg, bytes):  # CDR: only its step and run id, read in place (a decode costs ~5 us per step)
+            step, run_id = step_and_run_id(msg)
+        else:
+            step, run_id = int(msg.step), int(msg.run_id)
+        if run_id != self.member.run_id and not self.member.accept("/fuel", run_id):
             return  # another run's acknowledgement
-        self.acked = max(self.acked, int(msg.step) + 1)
+        self.acked = max(self.acked, step + 1)
 
     def on_fuel(self, msg) -> None:
         self._ack(msg)

@@ -19,7 +19,7 @@ import sys
 from teg_ros import __version__
 from teg_ros.model.integration import effects_text
 from teg_ros.ros import msgs
-from teg_ros.ros.nodes.cdr import ClockEncoder, Decoder, StepEncoder
+from teg_ros.ros.nodes.cdr import ClockEncoder, StepEncoder
 from teg_ros.ros.nodes.common import declare, graph_options, run_context
 from teg_ros.ros.nodes.lossless import LosslessPublisher, StepWindow, watch_readiness
 from teg_ros.ros.nodes.membership import RunMembership, context_digest, declared_run_id
@@ -52,7 +52,6 @@ class Player(StepWindow):
         # CDR bytes (teg_ros.ros.nodes.cdr), no rclpy message objects
         self.clock_enc = ClockEncoder()
         self.cycle_enc = StepEncoder(msgs.topic_spec("/cycle").msg_type, self.run_id)
-        self.fuel_codec = Decoder(msgs.topic_spec("/fuel").msg_type)
         self.fuel_sub = node.create_subscription(msg_class("/fuel"), "/fuel", self.on_fuel, qos_lossless(), raw=True)
         self.pace_hz = self.ctx.rate_hz if self.realtime else None
         self.start_window(node)
