@@ -63,8 +63,8 @@ class StandIns:
     names, the publishers (``publisher_node(name)``) and those subscriptions, so publishers
     that wait for their contract subscribers by name find them; the owner exposes them as
     ``extra_nodes`` for run_node's executor to spin. ``on_clock`` (a callback of message
-    and message info) is the first stand-in's /clock reader: reliable, so no step's time
-    is lost; the others drop theirs."""
+    and message info) is the first stand-in's /clock reader: lossless (reliable,
+    KEEP_ALL), so no step's time is lost; the others drop theirs."""
 
     def __init__(self, node, names, on_clock=None) -> None:
         import rclpy
@@ -82,11 +82,14 @@ class StandIns:
                 if name not in spec.subscribers:
                     continue
                 if spec.topic == "/clock":
-                    callback = on_clock if (on_clock is not None and i == 0) else _drop
-                    qos = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
-                                     reliability=ReliabilityPolicy.RELIABLE)
+                    reader = on_clock is not None and i == 0
+                    # the reader of the step times keeps every /clock (lossless: KEEP_ALL) until it is
+                    # taken: with a history of 100, an executor that came to it late (20 s once, in
+                    # a bench flow) found step 28's as its first and dated step 0 from that stamp
+                    qos = qos_lossless() if reader else QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
+                                                                   reliability=ReliabilityPolicy.RELIABLE)
                     self.subscriptions.append(self.nodes[name].create_subscription(
-                        msg_class(spec.msg_type), spec.topic, callback, qos, raw=callback is _drop))
+                        msg_class(spec.msg_type), spec.topic, on_clock if reader else _drop, qos, raw=not reader))
                     continue
                 qos = qos_latched() if spec.qos == msgs.QOS_LATCHED else qos_lossless()
                 self.subscriptions.append(self.nodes[name].create_subscription(
@@ -485,6 +488,9 @@ class DaqBridge:
             if sim_ns:
                 self.log.warning(f"the first /clock seen is of {sim_ns * 1e-9:g} s, not step 0's: the time of "
                                  "step 0 is taken from its stamp less that time")
+            late_s = (time.time_ns() - int(info["source_timestamp"])) * 1e-9
+            if late_s > 1.0:  # the executor came late to it (the stamp, not the arrival, dates step 0)
+                self.log.warning(f"the first /clock was taken {late_s:.1f} s after the player sent it")
             if self.source != "udp":
                 self._start_thread(self._file_loop)
         self.pump()
