@@ -14,7 +14,8 @@ dependencies -- the very schema the recorder writes into the bag's MCAP (rosbags
 messages are the CDR bytes the nodes published, unchanged; the Foxglove app decodes and
 plots them as it does a bag.
 
-The viewer never slows or changes the run. Under the launcher (``-p bag:=DIR``) it reads
+The viewer never changes the run and takes as little from it as it can: under the
+launcher its process runs at nice 10 (LiveChild), and (``-p bag:=DIR``) it reads
 the contract's topics from the bag the recorder is writing (:class:`BagTail`: the chunks
 reach the disk every 0.5 s), so the graph's writers have no reader more: a ninth DDS
 reader of every topic, even BEST_EFFORT, cost the graph a quarter of its steps per second
@@ -61,6 +62,7 @@ UNSTEPPED = ("/clock", "/run_info")
 DEPTH = 16  # messages per topic the viewer's own reader keeps between two polls
 MAX_RATE_HZ = 80.0  # messages per topic and second forwarded at most (a second's worth may be saved up)
 POLL_S = 0.05
+VIEWER_NICENESS = 10  # the live view's process under the launcher (LiveChild): the run comes first
 BACKLOG = 1024  # messages per connected client in the SDK's server
 #: The shipped Foxglove layout (its panels name topics and fields of the contract: tests/test_live.py).
 LAYOUT = SHIPPED_CONFIG_DIR / "foxglove" / "teg_ros_layout.json"
@@ -436,8 +438,11 @@ class LiveChild:
         import subprocess
 
         with open(self.log_path, "w") as log:
+            # below the run's processes in the scheduler (nice 10): on a busy machine the viewer's
+            # own CPU (its start-up above all) is taken from idle time, not from the run's steps
             self.proc = subprocess.Popen(self.command(), env=self.env, stdin=subprocess.DEVNULL, stdout=log,
-                                         stderr=subprocess.STDOUT, start_new_session=True)
+                                         stderr=subprocess.STDOUT, start_new_session=True,
+                                         preexec_fn=lambda: os.nice(VIEWER_NICENESS))
 
     def failed(self) -> str | None:
         """The live view's error if its process has ended on its own, else None."""
