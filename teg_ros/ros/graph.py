@@ -224,14 +224,19 @@ def run_graph(cfg: GraphConfig, prepared: Prepared | None = None) -> GraphResult
         viewer = LiveChild(cfg.live, env, log_dir, bag=prep.bag)  # it reads the bag as the recorder writes it
         viewer.start()
 
-    def on_term(signum, frame):  # SIGTERM: stop like Ctrl-C (clean stop, bag closed)
+    stops: list[int] = []
+
+    def on_stop(signum, frame):  # Ctrl-C, SIGTERM: a clean stop (bag closed)
+        stops.append(signum)  # kept for the watch: an exception raised in a finaliser is lost
         raise KeyboardInterrupt
 
-    old_term = signal.signal(signal.SIGTERM, on_term) if _main_thread() else None
+    old_handlers = {sig: signal.signal(sig, on_stop) for sig in (signal.SIGINT, signal.SIGTERM)} \
+        if _main_thread() else {}
     try:
         _start_nodes(cfg, prep, env, log_dir, params_file, procs, logs)
         monitor = Monitor(env, started_ms)
         watch = RunWatch(cfg, prep, procs, monitor, ready_dir, log_dir, params_file, domain_id, t0)
+        watch.stops = stops
         watch.run(progress)
         progress.update(prep.n_steps, final=True)
     except GraphFailure as exc:
@@ -239,8 +244,8 @@ def run_graph(cfg: GraphConfig, prepared: Prepared | None = None) -> GraphResult
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        if old_term is not None:
-            signal.signal(signal.SIGTERM, old_term)
+        for sig, handler in old_handlers.items():  # a second Ctrl-C in the stop: stop now
+            signal.signal(sig, handler)
         live_report = _stop_run(cfg, procs, ready_dir, monitor, logs, lease, viewer)
     _print_foreign(ready_dir, prep.ros_parameters.get("run_id"))
     elapsed = time.monotonic() - t0

@@ -253,9 +253,12 @@ class RunWatch:
         self.cpu: dict[str, float | None] = {}
         self.cpu0: dict[str, float | None] = {}
         self.cpu_rec_last: float | None = None
+        self.stops: list[int] = []  # the stop signals received (run_graph's handler)
 
     def run(self, progress: Progress) -> None:
         while True:
+            if self.stops:  # a Ctrl-C whose KeyboardInterrupt CPython dropped (raised in a __del__)
+                raise KeyboardInterrupt
             self.monitor.spin(0.05)
             now = time.monotonic()
             done = self._steps_done(now, progress)
