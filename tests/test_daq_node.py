@@ -489,3 +489,26 @@ def test_a_live_bridge_that_fails_while_the_daq_still_sends_stops_cleanly(tmp_pa
     else:
         assert "/exhaust: only 0 of 1 subscribers matched after 3 s" in err, err[-2000:]
     assert "Traceback" not in err, err[-3000:]
+
+
+def test_the_input_threads_drain_does_not_wait_on_a_socket_with_a_timeout():
+    """The drain under the bridge's lock takes what is queued and stops: on a socket with a
+    timeout (the input thread's) an empty receive(False) is BlockingIOError at once, not a
+    wait for the next datagram (which held the lock for a whole stream)."""
+    from teg_ros.ros.nodes.daq import _receiver
+
+    rx = daq_input.open_udp(port=0)
+    rx.settimeout(30.0)  # a wait would end in TimeoutError, not BlockingIOError
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        receive = _receiver(rx, 2048)
+        tx.sendto(b"time=1.0;A=1\n", rx.getsockname())
+        tx.sendto(b"time=1.1;A=2\n", rx.getsockname())
+        assert receive(True)[0] == b"time=1.0;A=1\n"
+        data, _addr, received_ns = receive(False)
+        assert data == b"time=1.1;A=2\n" and received_ns > 0
+        with pytest.raises(BlockingIOError):
+            receive(False)
+    finally:
+        tx.close()
+        rx.close()

@@ -113,8 +113,17 @@ _SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35 if sys.platform.startswit
 def _receiver(sock: socket.socket, size: int):
     """``receive(block) -> (data, addr, received_ns)``: one datagram with the kernel's
     receive time (SO_TIMESTAMPNS, system clock, as DDS source timestamps), or the time it
-    was read where the kernel gives none."""
+    was read where the kernel gives none. ``block`` False: BlockingIOError at once when
+    none is queued. (A socket with a timeout waits that long for one first, MSG_DONTWAIT
+    or not: the input thread's drain, under the bridge's lock, then went on for as long as
+    datagrams kept coming within 0.1 s, and the executor waited for the lock -- 20.5 s,
+    the whole stream, in 8 of 60 bench flows.)"""
+    import select
+
     dontwait = socket.MSG_DONTWAIT
+
+    def none_queued() -> bool:
+        return not select.select([sock], [], [], 0)[0]
     if _SO_TIMESTAMPNS is not None:
         try:
             sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
@@ -124,6 +133,8 @@ def _receiver(sock: socket.socket, size: int):
             anc = socket.CMSG_SPACE(16)
 
             def receive(block: bool):
+                if not block and none_queued():
+                    raise BlockingIOError
                 data, ancdata, _flags, addr = sock.recvmsg(size, anc, 0 if block else dontwait)
                 for level, kind, value in ancdata:
                     if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(value) >= 16:
@@ -134,6 +145,8 @@ def _receiver(sock: socket.socket, size: int):
             return receive
 
     def receive(block: bool):
+        if not block and none_queued():
+            raise BlockingIOError
         data, addr = sock.recvfrom(size, 0 if block else dontwait)
         return data, addr, time.time_ns()
 
