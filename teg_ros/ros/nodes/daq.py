@@ -110,6 +110,16 @@ PRESTART_MAX = 60_000
 _SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35 if sys.platform.startswith("linux") else None)
 
 
+def _datagram_queued(sock: socket.socket) -> bool:
+    """A datagram is in the socket, not read yet (False for a closed socket)."""
+    import select
+
+    try:
+        return bool(select.select([sock], [], [], 0)[0])
+    except (OSError, ValueError):
+        return False
+
+
 def _receiver(sock: socket.socket, size: int):
     """``receive(block) -> (data, addr, received_ns)``: one datagram with the kernel's
     receive time (SO_TIMESTAMPNS, system clock, as DDS source timestamps), or the time it
@@ -118,12 +128,10 @@ def _receiver(sock: socket.socket, size: int):
     or not: the input thread's drain, under the bridge's lock, then went on for as long as
     datagrams kept coming within 0.1 s, and the executor waited for the lock -- 20.5 s,
     the whole stream, in 8 of 60 bench flows.)"""
-    import select
-
     dontwait = socket.MSG_DONTWAIT
 
     def none_queued() -> bool:
-        return not select.select([sock], [], [], 0)[0]
+        return not _datagram_queued(sock)
     if _SO_TIMESTAMPNS is not None:
         try:
             sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
@@ -402,12 +410,7 @@ class DaqBridge:
     def _input_waiting(self) -> bool:
         """A datagram is in the socket, not read yet: the input is not silent, its thread is
         behind (a loaded machine can starve it for more than input_timeout_s)."""
-        import select
-
-        try:
-            return bool(select.select([self.sock], [], [], 0)[0])
-        except (OSError, ValueError):
-            return False
+        return _datagram_queued(self.sock)
 
     def _take(self, data: bytes, addr, received_ns: int) -> None:
         """(Under the lock) one datagram: to the processor, or to the pre-start queue."""
