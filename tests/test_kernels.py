@@ -170,3 +170,24 @@ def test_step_functions_give_n_variant_arrays_and_one_kernel_signature():
     elec = simulate.electrical(model, ALL, eng, t1)
     assert elec.torque_teg_nm.shape == (1,)
     assert simulate.fuel_rate_teg(model, eng, elec).shape == (1,)
+
+
+@pytest.mark.parametrize("values", [
+    (1.5, 2, np.float64(-3.25)),                        # scalars: shape ()
+    ((1.5,), 0.5, np.array(7.0)),                       # a 1-tuple: shape (1,)
+    (np.array([1.5]), np.array(2.0), 4.0),              # a (1,) array: shape (1,)
+])
+def test_points_of_one_value_each_equal_the_broadcast_path(values):
+    """A node's step (one value per input) takes points' short path: the same shape and
+    the same float64 values, each a C-contiguous writable vector (one compiled signature)."""
+    shape, vecs = KN.points(1, *values)
+    arrs = [np.asarray(v, dtype=np.float64) for v in values]
+    want = np.broadcast_shapes(*(a.shape for a in arrs))
+    assert shape == want
+    for vec, a in zip(vecs, arrs):
+        assert vec.shape == (1,) and vec.dtype == np.float64
+        assert vec.flags.c_contiguous and vec.flags.writeable
+        assert vec[0] == a.reshape(-1)[0]
+    # inputs of more than one value still broadcast
+    shape, vecs = KN.points(1, np.array([1.0, 2.0]), *values[1:])
+    assert shape == (2,) and all(v.shape == (2,) for v in vecs)

@@ -90,10 +90,38 @@ def f64(x) -> np.ndarray:
     return a
 
 
+_SCALARS = (float, int, np.float64)
+
+
+def _one_point(values) -> tuple[tuple[int, ...], list[np.ndarray]] | None:
+    """points() of inputs that hold one value each (a node's step), or None: the values in
+    one (n, 1) float64 array, each input a row of it (a C-contiguous (1,) view, the type
+    of f64's vectors: the same compiled signature). ~1 us for five inputs, against ~7 us
+    for an asarray, a reshape and f64's checks per input."""
+    out = np.empty((len(values), 1))
+    vector = False
+    for i, v in enumerate(values):
+        if type(v) in _SCALARS:
+            out[i, 0] = v
+        elif type(v) is np.ndarray and v.size == 1 and v.ndim <= 1:
+            vector = vector or v.ndim == 1
+            out[i, 0] = v[0] if v.ndim else v[()]
+        elif type(v) is tuple and len(v) == 1 and type(v[0]) in _SCALARS:
+            vector = True
+            out[i, 0] = v[0]
+        else:
+            return None
+    return ((1,) if vector else ()), list(out)
+
+
 def points(k: int, *values) -> tuple[tuple[int, ...], list[np.ndarray]]:
     """The broadcast shape of the inputs (and of a per-variant table's k rows, k > 1) and
     each input flattened to a contiguous float64 vector of that size: the elementwise
     calling convention of the batched kernels."""
+    if k <= 1:
+        one = _one_point(values)
+        if one is not None:
+            return one
     arrs = [np.asarray(v, dtype=np.float64) for v in values]
     if k <= 1 and all(a.size == 1 and a.ndim <= 1 for a in arrs):
         # one point (a node's step): no broadcasting to do; np.broadcast_to would cost ~10 us
