@@ -572,3 +572,78 @@ def test_a_stalled_run_names_what_each_node_waits_for(ros_domain_id, tmp_path):
         err[-3000:]
     log_dir = Path(re.search(r"node logs in (\S+)", err).group(1))
     assert "waiting for step" in (log_dir / "teg.log").read_text()
+
+
+def test_a_recorder_that_lags_past_the_last_step_is_no_stall(ros_domain_id, tmp_path):
+    """The recorder may lag the steps on a loaded machine: the steps are acknowledged by
+    /fuel, not by the bag. Here it is held back by SIGSTOP/SIGCONT (about a fifth of the
+    time running) so that it is still writing the run's messages longer after the last step
+    than the stall timeout; while its count grows the launcher waits, and the bag is
+    complete and exact."""
+    import threading
+
+    csv = cycle_csv(tmp_path / "hot300.csv", 300, "hot")
+    bag = tmp_path / "bag"
+    stall_s = 1.5
+    env = isolated_env(ros_domain_id)
+    proc = start_teg_ros("graph", "--cycle", str(csv), "--bag", str(bag), "--stall-timeout", str(stall_s),
+                         "--json", env=env)
+    stop, begun = threading.Event(), threading.Event()
+    held: list[int] = []
+
+    def hold_back_the_recorder() -> None:
+        begun.wait()  # once the run has begun: held back at start-up, it holds back the start
+        while not stop.is_set() and not held:
+            held.extend(p for p in children_of(proc.pid) if "teg_ros.ros.recorder" in cmdline(p))
+            time.sleep(0.01)
+        while not stop.is_set():
+            try:
+                os.kill(held[0], signal.SIGSTOP)
+                time.sleep(0.25)
+                os.kill(held[0], signal.SIGCONT)
+            except ProcessLookupError:
+                return
+            time.sleep(0.06)
+
+    throttle = threading.Thread(target=hold_back_the_recorder, daemon=True)
+    throttle.start()
+    last_step_at = None
+    err_lines = []
+    n_steps = None
+    try:
+        for line in proc.stderr:  # the progress bar's lines, then the recorder's own
+            text = line.decode(errors="replace").rstrip()
+            err_lines.append(text)
+            if n_steps is None and (m := re.search(r", (\d+) steps, bag ", text)):
+                n_steps = int(m.group(1))  # the launcher's first line: the run's steps
+            if re.search(r"graph: \d+/\d+ steps", text):
+                begun.set()
+            if last_step_at is None and f"{n_steps}/{n_steps} steps" in text:
+                last_step_at = time.monotonic()
+        out = proc.stdout.read()
+        proc.wait(timeout=RUN_TIMEOUT_S)
+        ended_at = time.monotonic()
+    except BaseException:
+        kill_tree(proc)
+        raise
+    finally:
+        stop.set()
+        begun.set()
+        throttle.join(timeout=5)
+        if held:
+            try:
+                os.kill(held[0], signal.SIGCONT)
+            except ProcessLookupError:
+                pass
+    err = "\n".join(err_lines)
+    assert held, "the recorder's process was not found"
+    assert proc.returncode == 0, err
+    assert last_step_at is not None, err
+    lag_s = ended_at - last_step_at
+    assert lag_s > stall_s, f"the recorder caught up {lag_s:.1f} s after the last step: not held back enough"
+    report = analyze_bag(bag)
+    assert report.error is None and report.complete_steps == n_steps, report.error
+    expected = simulate.simulate(str(csv), "S1")
+    assert json.loads(out) == expected.summary()
+    for key in ("teg.power_out_w", "fuel.fuel_teg_kg"):
+        assert np.array_equal(report.series[key], expected.series[key]), key

@@ -25,7 +25,8 @@ import time
 from pathlib import Path
 
 from teg_ros.ros import msgs
-from teg_ros.ros.nodes.common import declare, report_run_info_recorded
+from teg_ros.ros.nodes.common import RECORDED_PERIOD_S, RECORDED_SUFFIX, _write_ready_file, declare, \
+    report_run_info_recorded
 from teg_ros.ros.nodes.lossless import take_one
 from teg_ros.ros.nodes.messages import msg_class
 from teg_ros.ros.nodes.membership import RunMembership
@@ -71,6 +72,7 @@ class Recorder:
         self.complete_at: float | None = None
         self.closed = False
         self.last_flush = time.monotonic()
+        self.reported_total, self.reported_at = 0, 0.0  # the last RECORDED_SUFFIX file written
         self.subs = []
         self.handlers = []
         self.topic_index = {spec.topic: i for i, spec in enumerate(msgs.TOPICS)}
@@ -119,6 +121,7 @@ class Recorder:
         more = True
         while more and not self.closed:
             more = False
+            self.report_recorded(time.monotonic())  # this loop can run for seconds while a lagging recorder catches up
             for sub, handler in zip(self.subs, self.handlers):
                 raw = take_one(sub)
                 if raw is not None:
@@ -178,6 +181,16 @@ class Recorder:
         self.member.accept("/clock", 0)
         return False
 
+    def report_recorded(self, now: float) -> None:
+        """Keep the launcher's count of what is recorded (RECORDED_SUFFIX) at most every
+        RECORDED_PERIOD_S: its stall clock follows it."""
+        if now - self.reported_at < RECORDED_PERIOD_S:
+            return
+        total = sum(self.counts.values())
+        if total != self.reported_total:
+            _write_ready_file(self.node, RECORDED_SUFFIX, str(total), "the launcher may call a lagging recorder a stall")
+            self.reported_total, self.reported_at = total, now
+
     def flush(self) -> None:
         self.writer.flush()
         self.last_flush = time.monotonic()
@@ -190,6 +203,7 @@ class Recorder:
         now = time.monotonic()
         if now - self.last_flush >= self.chunk_s:
             self.flush()
+        self.report_recorded(now)
         n = self.n_steps
         if n is None or any(self.counts[t] < n for t in DATA_TOPICS):
             return

@@ -85,6 +85,16 @@ def _progress_at(ready_dir: Path) -> int | None:
         return None
 
 
+def _recorded_at(ready_dir: Path) -> int | None:
+    """The messages the recorder has recorded (its RECORDED_SUFFIX file), None before it wrote one."""
+    from teg_ros.ros.nodes.common import RECORDED_SUFFIX
+
+    try:
+        return int((ready_dir / ("recorder" + RECORDED_SUFFIX)).read_text())
+    except (OSError, ValueError):
+        return None
+
+
 class Monitor:
     """The launcher's own ROS node: node presence in the graph, and progress from /fuel
     until the player reports its own (a player started by hand may not: drop_fuel)."""
@@ -254,6 +264,10 @@ class RunWatch:
         self.cpu0: dict[str, float | None] = {}
         self.cpu_rec_last: float | None = None
         self.stops: list[int] = []  # the stop signals received (run_graph's handler)
+        self.last_recorded: int | None = None  # the recorder's count (RECORDED_SUFFIX)
+        from teg_ros.ros import msgs
+
+        self.messages_per_step = sum(spec.topic != "/run_info" for spec in msgs.TOPICS)
 
     def run(self, progress: Progress) -> None:
         while True:
@@ -286,6 +300,16 @@ class RunWatch:
         if done != self.last_done:
             self.last_done, self.last_progress = done, now
             progress.update(done)
+        else:
+            # the recorder may lag the steps (on a loaded machine), past the last step or
+            # holding the writers back when their queues for it are full: while it is
+            # behind the steps done and its count grows, the run is not stalled (ahead of
+            # them, it is only recording what the nodes sent before a stall)
+            recorded = _recorded_at(self.ready_dir)
+            if recorded is not None and recorded != self.last_recorded:
+                self.last_recorded = recorded
+                if recorded < done * self.messages_per_step + 1:
+                    self.last_progress = now
         return done
 
     def _recorder_done(self, done: int) -> bool:
@@ -375,6 +399,12 @@ class RunWatch:
         # before the first step the nodes may still be setting up (imports, model, the
         # physics kernels loaded or compiled): the start-up time is allowed on top
         allowed = cfg.stall_timeout_s + (cfg.startup_timeout_s if self.first_step_s is None else 0.0)
+        if self.seen == self.expected and now - self.last_progress > allowed and done >= self.prep.n_steps:
+            recorded = _recorded_at(self.ready_dir)
+            expected = self.prep.n_steps * self.messages_per_step + 1
+            raise GraphFailure(f"every step is done, but the recorder has recorded no message for {allowed:g} s "
+                               f"({recorded if recorded is not None else 'none'} of the run's {expected} "
+                               "recorded)" + _waiting_notes(self.ready_dir), "recorder")
         if self.seen == self.expected and now - self.last_progress > allowed:
             raise GraphFailure(f"no step done for {allowed:g} s (stuck at step {done} of "
                                f"{self.prep.n_steps}); nodes in the graph: {', '.join(sorted(names & self.expected))}"

@@ -185,11 +185,20 @@ def watch_stall(node, logic: "StepNodeBase") -> None:
     ready_dir = os.environ.get(READY_DIR_ENV)
     path = os.path.join(ready_dir, node.get_name() + WAITING_SUFFIX) if ready_dir else None
     created = time.monotonic()
+    n_steps = logic.ctx.run.n_steps
     state = {"step": -1, "since": created, "noted": 0.0}
 
     def check() -> None:
         now = time.monotonic()
         k = logic.next_step
+        if k >= n_steps:  # every step done: the node waits for nothing (it stays until the run ends)
+            if state["noted"] and path:
+                try:
+                    os.unlink(path)
+                except OSError:
+                    pass
+            state["noted"] = 0.0
+            return
         if k != state["step"]:
             if state["noted"] and path:
                 try:

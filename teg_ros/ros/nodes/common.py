@@ -53,6 +53,11 @@ STARTED_SUFFIX = ".started"
 #: /fuel reader of its own (one delivery less per step).
 PROGRESS_SUFFIX = ".progress"
 PROGRESS_PERIOD_S = 0.1
+#: Suffix of the file the recorder keeps there with the messages it has recorded, rewritten
+#: at most every RECORDED_PERIOD_S while the count grows: after the last step the launcher's
+#: stall clock follows it, as a lagging recorder catches up.
+RECORDED_SUFFIX = ".recorded"
+RECORDED_PERIOD_S = 0.2
 #: Suffix of the file the recorder writes there once it has recorded /run_info: on a stop
 #: the launcher lets the player live until then (the player holds the only copy).
 RUN_INFO_SUFFIX = ".run_info"
