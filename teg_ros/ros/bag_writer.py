@@ -1,19 +1,22 @@
-"""A rosbag2 bag (version 9, storage MCAP, uncompressed) written through mcap's public Writer.
+"""A rosbag2 bag (version 9, storage MCAP, uncompressed) written through foxglove-sdk's MCAP writer.
 
 The bag directory holds ``<name>.mcap`` and, once closed, ``metadata.yaml`` -- the layout
 and the fields rosbags' Writer gives a bag (tests/test_recorder_writer.py reads one back
 with rosbags' Reader and with mcap-ros2-support). The MCAP file has the ``ros2`` profile,
 one ``ros2msg`` schema per type (the typestore's message definition), one ``cdr`` channel
 per topic with its offered QoS in the channel metadata, the messages in chunks, and the
-``rosbag2`` metadata record. mcap's Writer closes a chunk once it holds ``chunk_bytes``,
-and :meth:`flush` closes the one in progress and writes it to the file, so a writer killed
+``rosbag2`` metadata record. The writer closes a chunk once it holds ``chunk_bytes``, and
+:meth:`flush` closes the one in progress and writes it to the file, so a writer killed
 outright leaves every chunk before it readable (teg_ros.io.bag_series salvages such a file).
-rosbags' Writer has no public way to close a chunk before 1 MiB, hence mcap's.
+rosbags' Writer has no public way to close a chunk before 1 MiB. foxglove-sdk's writer (its
+compiled mcap core, public API: ``open_mcap``, ``Channel.log``) takes a message in ~0.8 us,
+mcap's pure-Python Writer in ~5.7 us: the recorder writes 8 messages per step.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from teg_ros import __version__
 
@@ -46,17 +49,21 @@ class BagWriter:
     cdr_bytes)``, ``flush()``, ``close()``. The directory ``path`` must not exist."""
 
     def __init__(self, path: str | Path, chunk_bytes: int = 1 << 20) -> None:
-        from mcap.writer import CompressionType, Writer
+        import foxglove
+        from foxglove.mcap import MCAPWriteOptions
 
         self.path = Path(path)
         if self.path.exists():
             raise FileExistsError(f"{self.path} exists already: a bag is written into a new directory")
         self.path.mkdir()
         self.file_name = f"{self.path.name}.mcap"
-        self._file = open(self.path / self.file_name, "xb")
-        self._mcap = Writer(self._file, chunk_size=chunk_bytes, compression=CompressionType.NONE)
-        self._mcap.start(profile="ros2", library=f"teg_ros-{__version__}")
-        self._schemas: dict[str, int] = {}
+        # a context of its own: its channels log to this bag only
+        self._context = foxglove.Context()
+        self._mcap = foxglove.open_mcap(self.path / self.file_name, context=self._context,
+                                        writer_options=MCAPWriteOptions(compression=None, profile="ros2",
+                                                                        chunk_size=chunk_bytes))
+        self._schemas: dict[str, Any] = {}
+        self._channels: list[Any] = []  # per channel id - 1
         self.topics: list[dict] = []  # per channel id - 1: its topic_metadata
         self.counts: list[int] = []
         self.min_timestamp = 2**63 - 1
@@ -64,24 +71,24 @@ class BagWriter:
         self.closed = False
 
     def add_topic(self, topic: str, msg_type: str, qos_kind: str) -> int:
+        import foxglove
+
         store = msgs.typestore()
         schema = self._schemas.get(msg_type)
         if schema is None:
             text, _ = store.generate_msgdef(msg_type, ros_version=2)
-            schema = self._schemas[msg_type] = self._mcap.register_schema(msg_type, "ros2msg", text.encode())
+            schema = self._schemas[msg_type] = foxglove.Schema(name=msg_type, encoding="ros2msg", data=text.encode())
         qos = qos_dicts(qos_kind)
-        channel = self._mcap.register_channel(topic, "cdr", schema,
-                                              {"offered_qos_profiles": _yaml_text(qos).strip()})
-        if channel != len(self.topics) + 1:  # pragma: no cover - mcap numbers channels from 1
-            raise RuntimeError(f"mcap gave channel {channel} to the topic {len(self.topics) + 1}")
+        self._channels.append(foxglove.Channel(topic, message_encoding="cdr", schema=schema, context=self._context,
+                                               metadata={"offered_qos_profiles": _yaml_text(qos).strip()}))
         self.topics.append({"name": topic, "type": msg_type, "serialization_format": "cdr",
                             "offered_qos_profiles": qos, "type_description_hash": store.hash_rihs01(msg_type)})
         self.counts.append(0)
-        return channel
+        return len(self._channels)
 
     def write(self, channel: int, timestamp: int, data: bytes) -> None:
         """One message, ``timestamp`` (ns) as its log and publish time."""
-        self._mcap.add_message(channel, timestamp, data, timestamp)
+        self._channels[channel - 1].log(data, log_time=timestamp)
         self.counts[channel - 1] += 1
         if timestamp < self.min_timestamp:
             self.min_timestamp = timestamp
@@ -90,7 +97,7 @@ class BagWriter:
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         """An MCAP metadata record (``name``, string pairs) of the bag."""
-        self._mcap.add_metadata(name, data)
+        self._mcap.write_metadata(name, data)
 
     def flush(self) -> None:
         """Close the chunk in progress (if it holds a message) and write it to the file."""
@@ -119,9 +126,8 @@ class BagWriter:
             return
         self.closed = True
         info = self.metadata()
-        self._mcap.add_metadata("rosbag2", {"serialized_metadata": _yaml_text(info).strip()})
-        self._mcap.finish()
-        self._file.close()
+        self._mcap.write_metadata("rosbag2", {"serialized_metadata": _yaml_text(info).strip()})
+        self._mcap.close()
         meta = self.path / "metadata.yaml"
         tmp = meta.with_suffix(".yaml.tmp")
         tmp.write_text(_yaml_text({"rosbag2_bagfile_information": info}), encoding="utf-8")
