@@ -519,17 +519,23 @@ def _start_printed_command(command: str, env: dict) -> subprocess.Popen:
 
 def test_the_launcher_names_the_command_of_a_node_to_start_by_hand(ros_domain_id, tmp_path, short_cycle, in_process):
     """--nodes without teg: while it waits, the launcher says for how long and prints the
-    command that starts the node into this run; run as printed, it gives the exact result."""
+    command that starts the node into this run; run as printed, it gives the exact result.
+    The command names the run's ready directory: the node says there that its inputs
+    matched, and its writers read there that their readers did (no settling time)."""
     env = isolated_env(ros_domain_id)
     env["PATH"] = f"{VENV_BIN}{os.pathsep}{env.get('PATH', '')}"
     launcher = start_teg_ros("graph", "--cycle", str(short_cycle), "--bag", str(tmp_path / "bag"),
                              "--nodes", "player,engine,coolant,exhaust,electrical,fuel", "--json",
-                             "--no-progress", env=env, text=True)
+                             "--no-progress", "--keep-logs", env=env, text=True)
     by_hand = None
     try:
         lines = _wait_for_line(launcher, "for node 'teg', to be started by hand", RUN_TIMEOUT_S)
         command = lines[-1].split("with the run's parameters: ", 1)[1]
-        assert command.startswith(f"ROS_DOMAIN_ID={ros_domain_id} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST teg-ros-teg ")
+        m = re.match(rf"ROS_DOMAIN_ID={ros_domain_id} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST "
+                     r"TEG_ROS_READY_DIR=(\S+) teg-ros-teg ", command)
+        assert m, command
+        ready_dir = Path(m.group(1))
+        assert ready_dir.is_dir()
         by_hand = _start_printed_command(command, env)
         out, err = launcher.communicate(timeout=RUN_TIMEOUT_S)
     finally:
@@ -538,6 +544,8 @@ def test_the_launcher_names_the_command_of_a_node_to_start_by_hand(ros_domain_id
             interrupt(by_hand)
     assert launcher.returncode == 0, err
     assert json.loads(out) == in_process.summary()
+    assert (ready_dir / "teg.inputs").exists()  # the node by hand said its inputs matched
+    shutil.rmtree(ready_dir.parent, ignore_errors=True)
 
 
 def test_a_stalled_run_names_what_each_node_waits_for(ros_domain_id, tmp_path):

@@ -227,10 +227,11 @@ def started_by_hand() -> bool:
     return not os.environ.get(LAUNCHER_PID_ENV)
 
 
-def _watch_run_end(node) -> None:
+def _watch_run_end(node, joined: bool = False) -> None:
     """A node started by hand (no launcher started it): say so, and leave once the run is
     over -- its player was in the graph and has left it for 2 s -- instead of waiting for a
-    Ctrl-C long after the launcher has ended."""
+    Ctrl-C long after the launcher has ended. ``joined``: the node has the /run_info of its
+    run already, so the player was there: a short run may end before the first check."""
     import os
 
     if not started_by_hand():
@@ -238,7 +239,7 @@ def _watch_run_end(node) -> None:
     log = node.get_logger()
     log.info(f"started by hand in ROS domain {os.environ.get('ROS_DOMAIN_ID', '0')}: waiting for the run's "
              "player; this node leaves when the run ends")
-    state = {"seen": False, "gone_since": None}
+    state = {"seen": joined, "gone_since": None}
 
     def check() -> None:
         present = "player" in node.get_node_names()
@@ -266,7 +267,7 @@ def step_node_main(name: str, cls: type) -> int:
     def make(node):
         logic = cls()
         logic.setup(node)
-        _watch_run_end(node)
+        _watch_run_end(node, joined=logic.member.verified)
         watch_stall(node, logic)
         return logic
 

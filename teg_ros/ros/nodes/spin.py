@@ -98,6 +98,21 @@ def _spin(nodes, name: str, logic=None) -> None:
         prof.dump_stats(os.path.join(out, f"{name}.prof"))
 
 
+def _check_ready_dir(name: str) -> None:
+    """A node started by hand with the launcher's command gets the run's ready directory
+    (launch.by_hand_command); on another machine it does not exist: then the node runs as
+    one started without it (its writers settle instead of reading the readers' files)."""
+    import os
+
+    from teg_ros.ros.nodes.common import READY_DIR_ENV
+
+    ready_dir = os.environ.get(READY_DIR_ENV)
+    if ready_dir and not os.path.isdir(ready_dir):
+        print(f"teg-ros-{name}: {READY_DIR_ENV}={ready_dir} is no directory here (the launcher runs on another "
+              "machine?): its writers settle for settle_s instead", file=sys.stderr, flush=True)
+        del os.environ[READY_DIR_ENV]
+
+
 def run_node(name: str, factory: Callable[[Any], Any], args: list[str] | None = None) -> int:
     """Start rclpy, make the node ``name`` (``factory(node)`` attaches the logic), spin it
     (:func:`spin_events`) until shutdown (SIGINT/SIGTERM); the exit code."""
@@ -110,6 +125,7 @@ def run_node(name: str, factory: Callable[[Any], Any], args: list[str] | None = 
 
     args = sys.argv if args is None else args
     use_fastdds_profile()  # a node started by hand gets the launcher's transport limits too
+    _check_ready_dir(name)
     rclpy.init(args=args)
     node = None
     code = 0
