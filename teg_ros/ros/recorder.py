@@ -1,4 +1,4 @@
-"""Recorder node: every topic of the graph into a rosbag2 MCAP bag (teg_ros.ros.bag_writer, mcap's Writer).
+"""Recorder node: every topic of the graph into a rosbag2 MCAP bag (teg_ros.ros.bag_writer).
 
     teg-ros-recorder --ros-args -p bag:=bags/my_run [-p chunk_s:=0.5] [-p chunk_bytes:=65536]
 
