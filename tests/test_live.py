@@ -236,6 +236,34 @@ def test_the_bag_tail_reads_a_growing_bag_as_it_is_written(live_run, tmp_path):
         assert [r for t, r in got if t == topic] == [r for t, r in expected if t == topic]
 
 
+def test_the_bag_tail_follows_the_recorders_writer_as_it_writes(tmp_path):
+    """BagTail on a bag while teg_ros.ros.bag_writer writes it: the writer streams each
+    chunk's records into the file behind a header it completes when the chunk is done, so
+    the tail, polled between writes, must wait for the finished header and read the chunk
+    again. Every message arrives once, in order, each chunk as it is closed."""
+    from teg_ros.ros.bag_writer import BagWriter
+
+    writer = BagWriter(tmp_path / "bag", chunk_bytes=16 * 1024)
+    channel = writer.add_topic("/fuel", msgs.topic_spec("/fuel").msg_type, msgs.topic_spec("/fuel").qos)
+    tail = live.BagTail(tmp_path / "bag")
+    sent, got = [], []
+    for k in range(3000):
+        raw = b"\x00\x01\x00\x00" + k.to_bytes(8, "little") * 24
+        writer.write(channel, 1_000_000 * k, raw)
+        sent.append(raw)
+        if k % 37 == 0:
+            got += [bytes(r) for r in tail.poll().get("/fuel", [])]
+        if k == 1500:
+            writer.flush()  # the recorder's chunk_s: what is written so far reaches the tail
+            got += [bytes(r) for r in tail.poll().get("/fuel", [])]
+            assert got == sent[:len(got)] and len(got) == 1501
+    writer.close()
+    got += [bytes(r) for r in tail.poll().get("/fuel", [])]
+    tail.close()
+    assert tail.ended and tail.error is None
+    assert got == sent
+
+
 # -- the layout ----------------------------------------------------------------------------------
 
 def layout_paths(layout: dict) -> list[tuple[str, str]]:

@@ -131,16 +131,19 @@ _MAGIC_LEN = 8
 class BagTail:
     """The messages of the MCAP file a recorder is writing, as its chunks reach the disk.
 
-    Reads what the file has grown by since the last call and parses every complete record
+    Reads the file from the first record not yet parsed and parses every complete record
     (top-level, and inside uncompressed chunks: channels and messages); a record still
-    being written (a partial tail) waits for the next call.
+    being written waits for the next call, which reads it again. The writer (foxglove-sdk's
+    mcap core) streams a chunk's records into the file behind a header whose lengths are
+    zero until the chunk is finished, then writes them in place: a chunk whose length is
+    zero or runs past the end of the file is still being written.
     The recorder closes and flushes a chunk every chunk_s (0.5 s) or chunk_bytes (64 KiB),
     so a message appears here within half a second of being recorded."""
 
     def __init__(self, bag: Path) -> None:
         self.bag = Path(bag)
         self.file = None
-        self.buf = b""
+        self.offset = _MAGIC_LEN  # of the first record not parsed yet
         self.topics: dict[int, str] = {}
         self.ended = False
         self.error: str | None = None
@@ -151,7 +154,6 @@ class BagTail:
             if not files:
                 return False
             self.file = open(files[0], "rb")
-            self.file.seek(_MAGIC_LEN)
         return True
 
     def poll(self) -> dict[str, list[bytes]]:
@@ -159,13 +161,14 @@ class BagTail:
         out: dict[str, list] = {}
         if self.ended or self.error or not self._open():
             return {}
-        self.buf += self.file.read()
-        buf, pos, end = self.buf, 0, len(self.buf)
+        self.file.seek(self.offset)
+        buf = self.file.read()
+        pos, end = 0, len(buf)
         while end - pos >= _RECORD.size:
             op, length = _RECORD.unpack_from(buf, pos)
             body = pos + _RECORD.size
-            if body + length > end:
-                break
+            if body + length > end or (op == _OP_CHUNK and length == 0):
+                break  # still being written: read again from here next time
             if op == _OP_CHUNK:
                 self._chunk(memoryview(buf)[body:body + length], out)
             elif op == _OP_CHANNEL or op == _OP_MESSAGE:
@@ -173,7 +176,7 @@ class BagTail:
             elif op == _OP_DATA_END:
                 self.ended = True
             pos = body + length
-        self.buf = buf[pos:]
+        self.offset += pos
         return out
 
     def _chunk(self, rec: memoryview, out) -> None:
