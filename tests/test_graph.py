@@ -545,6 +545,9 @@ def test_the_launcher_names_the_command_of_a_node_to_start_by_hand(ros_domain_id
     assert launcher.returncode == 0, err
     assert json.loads(out) == in_process.summary()
     assert (ready_dir / "teg.inputs").exists()  # the node by hand said its inputs matched
+    # a normal end is no error in any node's log (nodes.common.leave_spin)
+    logs = {p.name: p.read_text() for p in ready_dir.parent.glob("*.log")}
+    assert "recorder.log" in logs and not [n for n, text in logs.items() if "[FATAL]" in text], logs
     shutil.rmtree(ready_dir.parent, ignore_errors=True)
 
 

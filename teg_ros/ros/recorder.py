@@ -26,7 +26,7 @@ from pathlib import Path
 
 from teg_ros.ros import msgs
 from teg_ros.ros.nodes.common import RECORDED_PERIOD_S, RECORDED_SUFFIX, _write_ready_file, declare, \
-    report_run_info_recorded
+    leave_spin, report_run_info_recorded
 from teg_ros.ros.nodes.lossless import take_one
 from teg_ros.ros.nodes.messages import msg_class
 from teg_ros.ros.nodes.membership import RunMembership
@@ -103,12 +103,12 @@ class Recorder:
     def drain_and_stop(self) -> None:
         self.take_queued()
         self.close()
-        from rclpy.executors import ExternalShutdownException
-
-        raise ExternalShutdownException()
+        leave_spin(self.node)
 
     def _draining(self, handler):
         def receive(raw: bytes) -> None:
+            if self.closed:  # the spin ends after this wake-up (leave_spin)
+                return
             handler(raw)
             if self.batch_wait_s:
                 time.sleep(self.batch_wait_s)
@@ -200,6 +200,7 @@ class Recorder:
             return
         if self.stop_requested:
             self.drain_and_stop()
+            return
         now = time.monotonic()
         if now - self.last_flush >= self.chunk_s:
             self.flush()
@@ -213,9 +214,7 @@ class Recorder:
             return
         self.close()
         self.node.get_logger().info(f"bag complete: {n} steps, {sum(self.counts.values())} messages")
-        from rclpy.executors import ExternalShutdownException
-
-        raise ExternalShutdownException()
+        leave_spin(self.node)
 
     def close(self) -> None:
         if not self.closed:

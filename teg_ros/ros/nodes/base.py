@@ -14,7 +14,7 @@ from typing import Any
 
 from teg_ros.ros import msgs
 from teg_ros.ros.nodes.common import LAUNCHER_PID_ENV, READY_DIR_ENV, STALL_NOTE_S, WAITING_SUFFIX, _steady_clock, \
-    _write_ready_file, batch_wait, graph_options, run_context
+    _write_ready_file, batch_wait, graph_options, leave_spin, run_context
 from teg_ros.ros.nodes.lossless import LosslessPublisher, take_one, watch_readiness
 from teg_ros.ros.nodes.membership import RunMembership
 from teg_ros.ros.nodes.messages import message_kinds, msg_class, stamp_pair
@@ -255,9 +255,7 @@ def _watch_run_end(node, joined: bool = False) -> None:
             state["gone_since"] = now
         elif now - state["gone_since"] >= 2.0:
             log.info("the run ended (its player left the graph): leaving")
-            from rclpy.executors import ExternalShutdownException
-
-            raise ExternalShutdownException()
+            leave_spin(node)
 
     node.create_timer(1.0, check, clock=_steady_clock())
 

@@ -227,6 +227,14 @@ def _report_started(node) -> None:
     _write_ready_file(node, STARTED_SUFFIX, repr(time.monotonic()), "the launcher dates the start by its first /fuel")
 
 
+def leave_spin(node) -> None:
+    """End the node's spin from inside one of its callbacks, as a normal end: its context
+    is shut down and the spin loop (nodes.spin) ends with ExternalShutdownException
+    outside any callback. Raised inside a callback, rclpy's executor would log it as
+    "[FATAL] Exception in 'timers' callback" with a traceback, in every run's log."""
+    node.context.try_shutdown()
+
+
 def _write_ready_file(node, suffix: str, text: str, if_not: str) -> None:
     """Write ``<ready dir>/<node name><suffix>`` (READY_DIR_ENV, set by the launcher)
     atomically; where it cannot be written, warn with ``if_not`` (what happens instead)."""

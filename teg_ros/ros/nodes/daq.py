@@ -188,6 +188,7 @@ class DaqBridge:
     def __init__(self, node) -> None:
         self.node = node
         self.log = node.get_logger()
+        self.left = False  # _leave has ended the spin
         rate, origin, max_bytes, allow, opts = self._read_parameters(node)
         self._prepare_input(node, rate, origin, max_bytes, allow)
         self._create_publishers(node, opts)
@@ -523,9 +524,13 @@ class DaqBridge:
         if self.stopping is not None:
             self._drain(now)
             return
+        if self.left:
+            return
         if self.follow and now - self.last_graph_check >= 0.5:
             self.last_graph_check = now
             self._check_graph(now)
+            if self.left:
+                return
         if self.finished:
             self._maybe_exit(now)
             return
@@ -573,6 +578,7 @@ class DaqBridge:
             return
         if self.finished:
             self._leave()
+            return
         if self.exit_when_done:
             self._stop(f"the graph ended (its player left) after {self.published} of {self.n_steps} steps")
 
@@ -637,11 +643,15 @@ class DaqBridge:
         self._leave()
 
     def _leave(self) -> None:
+        """The bridge's normal end: its last diagnostics, then the spin ends (leave_spin)."""
+        from teg_ros.ros.nodes.common import leave_spin
+
+        if self.left:
+            return
+        self.left = True
         self.publish_diagnostics()
         time.sleep(0.2)
-        from rclpy.executors import ExternalShutdownException
-
-        raise ExternalShutdownException()
+        leave_spin(self.node)
 
     # -- reporting -----------------------------------------------------------------------
 

@@ -9,7 +9,8 @@ import time
 from typing import Any, Callable
 
 from teg_ros.errors import TegRosError
-from teg_ros.ros.nodes.common import EXIT_FAILURE, EXIT_INPUT, LAUNCHER_PID_ENV, _report_ready, _steady_clock
+from teg_ros.ros.nodes.common import EXIT_FAILURE, EXIT_INPUT, LAUNCHER_PID_ENV, _report_ready, _steady_clock, \
+    leave_spin
 from teg_ros.ros.nodes.lossless import watch_inputs
 
 
@@ -27,9 +28,7 @@ def _watch_launcher(node) -> None:
             os.kill(int(pid), 0)
         except ProcessLookupError:
             node.get_logger().error(f"launcher (pid {pid}) is gone: shutting down")
-            from rclpy.executors import ExternalShutdownException
-
-            raise ExternalShutdownException()
+            leave_spin(node)
         except (PermissionError, ValueError):
             pass
 
