@@ -176,6 +176,7 @@ def test_step_functions_give_n_variant_arrays_and_one_kernel_signature():
     (1.5, 2, np.float64(-3.25)),                        # scalars: shape ()
     ((1.5,), 0.5, np.array(7.0)),                       # a 1-tuple: shape (1,)
     (np.array([1.5]), np.array(2.0), 4.0),              # a (1,) array: shape (1,)
+    (np.int64(3), [2.0], True, np.array([7], dtype=np.int32)),  # read as np.asarray reads them
 ])
 def test_points_of_one_value_each_equal_the_broadcast_path(values):
     """A node's step (one value per input) takes points' short path: the same shape and

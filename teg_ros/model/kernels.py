@@ -96,21 +96,25 @@ _SCALARS = (float, int, np.float64)
 def _one_point(values) -> tuple[tuple[int, ...], list[np.ndarray]] | None:
     """points() of inputs that hold one value each (a node's step), or None: the values in
     one (n, 1) float64 array, each input a row of it (a C-contiguous (1,) view, the type
-    of f64's vectors: the same compiled signature). ~1 us for five inputs, against ~7 us
-    for an asarray, a reshape and f64's checks per input."""
+    of f64's vectors: the same compiled signature). No broadcasting to do: np.broadcast_to
+    would cost ~10 us per input, as much as the kernel itself, and an asarray, a reshape
+    and f64's checks ~7 us for five inputs; this takes ~1 us (a kernel only reads its
+    inputs). Floats, ints and one-value arrays and 1-tuples are read directly; anything
+    else as np.asarray reads it."""
     out = np.empty((len(values), 1))
     vector = False
     for i, v in enumerate(values):
         if type(v) in _SCALARS:
             out[i, 0] = v
-        elif type(v) is np.ndarray and v.size == 1 and v.ndim <= 1:
-            vector = vector or v.ndim == 1
-            out[i, 0] = v[0] if v.ndim else v[()]
         elif type(v) is tuple and len(v) == 1 and type(v[0]) in _SCALARS:
             vector = True
             out[i, 0] = v[0]
         else:
-            return None
+            a = v if type(v) is np.ndarray else np.asarray(v, dtype=np.float64)
+            if a.size != 1 or a.ndim > 1:
+                return None
+            vector = vector or a.ndim == 1
+            out[i, 0] = a[0] if a.ndim else a[()]
     return ((1,) if vector else ()), list(out)
 
 
@@ -123,10 +127,6 @@ def points(k: int, *values) -> tuple[tuple[int, ...], list[np.ndarray]]:
         if one is not None:
             return one
     arrs = [np.asarray(v, dtype=np.float64) for v in values]
-    if k <= 1 and all(a.size == 1 and a.ndim <= 1 for a in arrs):
-        # one point (a node's step): no broadcasting to do; np.broadcast_to would cost ~10 us
-        # per input, as much as the kernel itself (a kernel only reads its inputs: no copy)
-        return ((1,) if any(a.ndim for a in arrs) else ()), [f64(a.reshape(1)) for a in arrs]
     shape = np.broadcast_shapes(*(a.shape for a in arrs), *(((k,),) if k > 1 else ()))
     return shape, [f64(np.broadcast_to(a, shape).reshape(-1)) for a in arrs]
 
