@@ -110,7 +110,8 @@ def _add_graph_options(p, defaults: bool) -> None:
                    "the recorder is always started")
     p.add_argument("--launch", default=None, help="YAML launch file (config/launch/default.yaml); flags win")
     p.add_argument("--startup-timeout", type=float, default=None, help="s for every node to appear (default 30)")
-    p.add_argument("--stall-timeout", type=float, default=None, help="s without a step done or a message recorded = failure (default 30)")
+    p.add_argument("--stall-timeout", type=float, default=None,
+                   help="s without a step done or a message recorded = failure (default 30)")
     p.add_argument("--start-method", default=None,
                    help="fork (default: the nodes forked from the launcher, their imports done once) or spawn")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")

@@ -18,8 +18,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from teg_ros import __version__
-
 from teg_ros.ros import msgs
 
 VERSION = 9  # rosbag2's metadata version

@@ -226,19 +226,19 @@ def node_ros_args(spec: NodeSpec, params_file: Path, bag: Path) -> list[str]:
     return args
 
 
-def by_hand_command(spec: NodeSpec, params_file: Path, bag: Path, domain_id: int) -> str:
-    """The shell command that starts node ``spec`` by hand into the run of ``params_file``."""
+def by_hand_command(spec: NodeSpec, params_file: Path, bag: Path, domain_id: int, ready_dir: Path) -> str:
+    """The shell command that starts node ``spec`` by hand into the run of ``params_file``.
+    With the run's ``ready_dir`` the node's writers wait until the run's readers say they
+    have matched, as the launcher's own do, instead of a settling time (on this machine;
+    elsewhere the node falls back to it: nodes.spin)."""
     import shlex
 
     from teg_ros.ros.nodes.common import READY_DIR_ENV
 
     program = " ".join(shlex.quote(a) for a in spec.command) if spec.command else f"teg-ros-{spec.name}"
-    # the run's ready directory (beside the params file, graph._run_dir): the node's writers
-    # then wait until the run's readers say they have matched, as the launcher's own do,
-    # instead of a settling time (on this machine; elsewhere the node falls back to it)
-    ready_dir = shlex.quote(str(Path(params_file).parent / "ready"))
-    return (f"ROS_DOMAIN_ID={domain_id} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST {READY_DIR_ENV}={ready_dir} "
-            f"{program} " + " ".join(shlex.quote(a) for a in node_ros_args(spec, params_file, bag)))
+    return (f"ROS_DOMAIN_ID={domain_id} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST "
+            f"{READY_DIR_ENV}={shlex.quote(str(ready_dir))} {program} "
+            + " ".join(shlex.quote(a) for a in node_ros_args(spec, params_file, bag)))
 
 
 def node_command(spec: NodeSpec, params_file: Path, bag: Path) -> list[str]:

@@ -188,7 +188,8 @@ class Recorder:
             return
         total = sum(self.counts.values())
         if total != self.reported_total:
-            _write_ready_file(self.node, RECORDED_SUFFIX, str(total), "the launcher may call a lagging recorder a stall")
+            _write_ready_file(self.node, RECORDED_SUFFIX, str(total),
+                              "the launcher may call a lagging recorder a stall")
             self.reported_total, self.reported_at = total, now
 
     def flush(self) -> None:

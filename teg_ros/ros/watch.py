@@ -12,10 +12,11 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Mapping
+from typing import Any, Callable, Mapping
 
 from teg_ros.errors import TegRosError
 from teg_ros.ros.launch import ALL_NODES, GraphConfig, Prepared, by_hand_command
+from teg_ros.ros.nodes.common import PROGRESS_SUFFIX, RECORDED_SUFFIX, STARTED_SUFFIX
 
 class GraphFailure(TegRosError):
     """A node of the graph failed; the message names it."""
@@ -65,32 +66,12 @@ class Progress:
             self.last_pct = pct
 
 
-def _started_at(ready_dir: Path) -> float | None:
-    """The player's time.monotonic() at its first step (nodes.common.STARTED_SUFFIX), or None."""
-    from teg_ros.ros.nodes.common import STARTED_SUFFIX
-
+def _ready_value(ready_dir: Path, name: str, suffix: str, convert: Callable[[str], Any]) -> Any:
+    """What node ``name`` keeps in its ``<name><suffix>`` ready file (nodes.common:
+    STARTED_SUFFIX, PROGRESS_SUFFIX, RECORDED_SUFFIX), read by ``convert``; None before it
+    wrote one."""
     try:
-        return float((ready_dir / ("player" + STARTED_SUFFIX)).read_text())
-    except (OSError, ValueError):
-        return None
-
-
-def _progress_at(ready_dir: Path) -> int | None:
-    """The player's steps done (its PROGRESS_SUFFIX file), None before it wrote one."""
-    from teg_ros.ros.nodes.common import PROGRESS_SUFFIX
-
-    try:
-        return int((ready_dir / ("player" + PROGRESS_SUFFIX)).read_text())
-    except (OSError, ValueError):
-        return None
-
-
-def _recorded_at(ready_dir: Path) -> int | None:
-    """The messages the recorder has recorded (its RECORDED_SUFFIX file), None before it wrote one."""
-    from teg_ros.ros.nodes.common import RECORDED_SUFFIX
-
-    try:
-        return int((ready_dir / ("recorder" + RECORDED_SUFFIX)).read_text())
+        return convert((ready_dir / (name + suffix)).read_text())
     except (OSError, ValueError):
         return None
 
@@ -287,12 +268,13 @@ class RunWatch:
 
     def _steps_done(self, now: float, progress: Progress) -> int:
         """The steps done (the player's report, else /fuel); the first step's time."""
-        reported = _progress_at(self.ready_dir)
+        reported = _ready_value(self.ready_dir, "player", PROGRESS_SUFFIX, int)  # its steps done
         if reported is not None:
             self.monitor.drop_fuel()
         done = max(self.monitor.done, reported or 0)
         if self.first_step_s is None:
-            started_at = _started_at(self.ready_dir)  # the player's first step, if it said so
+            # the player's first step (its time.monotonic()), if it said so
+            started_at = _ready_value(self.ready_dir, "player", STARTED_SUFFIX, float)
             if started_at is not None or done:
                 self.first_step_s = (started_at if started_at is not None else now) - self.t0
                 self.cpu0 = {n: _cpu_seconds(p.pid) for n, p in self.procs.items()}
@@ -305,7 +287,7 @@ class RunWatch:
             # holding the writers back when their queues for it are full: while it is
             # behind the steps done and its count grows, the run is not stalled (ahead of
             # them, it is only recording what the nodes sent before a stall)
-            recorded = _recorded_at(self.ready_dir)
+            recorded = _ready_value(self.ready_dir, "recorder", RECORDED_SUFFIX, int)
             if recorded is not None and recorded != self.last_recorded:
                 self.last_recorded = recorded
                 if recorded < done * self.messages_per_step + 1:
@@ -342,9 +324,10 @@ class RunWatch:
         if now >= self.next_by_hand_note:
             self.next_by_hand_note = now + 5.0
             for name in sorted(self.by_hand - names - self.seen):
+                command = by_hand_command(self.cfg.nodes[name], self.params_file, self.prep.bag, self.domain_id,
+                                          self.ready_dir)
                 print(f"teg-ros graph: waiting {now - self.started:.0f} s for node {name!r}, to be started by hand "
-                      f"with the run's parameters: "
-                      f"{by_hand_command(self.cfg.nodes[name], self.params_file, self.prep.bag, self.domain_id)}"
+                      f"with the run's parameters: {command}"
                       + (" (or the DAQ bridge standing in for it, docs/daq.md)" if name in ("exhaust", "coolant") else ""),
                       file=sys.stderr, flush=True)
 
@@ -399,13 +382,14 @@ class RunWatch:
         # before the first step the nodes may still be setting up (imports, model, the
         # physics kernels loaded or compiled): the start-up time is allowed on top
         allowed = cfg.stall_timeout_s + (cfg.startup_timeout_s if self.first_step_s is None else 0.0)
-        if self.seen == self.expected and now - self.last_progress > allowed and done >= self.prep.n_steps:
-            recorded = _recorded_at(self.ready_dir)
+        if self.seen != self.expected or now - self.last_progress <= allowed:
+            return
+        if done >= self.prep.n_steps:
+            recorded = self.last_recorded  # the recorder's count as _steps_done last read it
             expected = self.prep.n_steps * self.messages_per_step + 1
             raise GraphFailure(f"every step is done, but the recorder has recorded no message for {allowed:g} s "
                                f"({recorded if recorded is not None else 'none'} of the run's {expected} "
                                "recorded)" + _waiting_notes(self.ready_dir), "recorder")
-        if self.seen == self.expected and now - self.last_progress > allowed:
-            raise GraphFailure(f"no step done for {allowed:g} s (stuck at step {done} of "
-                               f"{self.prep.n_steps}); nodes in the graph: {', '.join(sorted(names & self.expected))}"
-                               + _waiting_notes(self.ready_dir))
+        raise GraphFailure(f"no step done for {allowed:g} s (stuck at step {done} of "
+                           f"{self.prep.n_steps}); nodes in the graph: {', '.join(sorted(names & self.expected))}"
+                           + _waiting_notes(self.ready_dir))

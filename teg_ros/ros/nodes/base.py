@@ -191,15 +191,9 @@ def watch_stall(node, logic: "StepNodeBase") -> None:
     def check() -> None:
         now = time.monotonic()
         k = logic.next_step
-        if k >= n_steps:  # every step done: the node waits for nothing (it stays until the run ends)
-            if state["noted"] and path:
-                try:
-                    os.unlink(path)
-                except OSError:
-                    pass
-            state["noted"] = 0.0
-            return
-        if k != state["step"]:
+        # a new step awaited, or every step done (the node waits for nothing, though it stays
+        # until the run ends): what it said it waits for is gone
+        if k != state["step"] or k >= n_steps:
             if state["noted"] and path:
                 try:
                     os.unlink(path)

@@ -129,9 +129,6 @@ def _receiver(sock: socket.socket, size: int):
     datagrams kept coming within 0.1 s, and the executor waited for the lock -- 20.5 s,
     the whole stream, in 8 of 60 bench flows.)"""
     dontwait = socket.MSG_DONTWAIT
-
-    def none_queued() -> bool:
-        return not _datagram_queued(sock)
     if _SO_TIMESTAMPNS is not None:
         try:
             sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
@@ -141,7 +138,7 @@ def _receiver(sock: socket.socket, size: int):
             anc = socket.CMSG_SPACE(16)
 
             def receive(block: bool):
-                if not block and none_queued():
+                if not block and not _datagram_queued(sock):
                     raise BlockingIOError
                 data, ancdata, _flags, addr = sock.recvmsg(size, anc, 0 if block else dontwait)
                 for level, kind, value in ancdata:
@@ -153,7 +150,7 @@ def _receiver(sock: socket.socket, size: int):
             return receive
 
     def receive(block: bool):
-        if not block and none_queued():
+        if not block and not _datagram_queued(sock):
             raise BlockingIOError
         data, addr = sock.recvfrom(size, 0 if block else dontwait)
         return data, addr, time.time_ns()
@@ -529,8 +526,6 @@ class DaqBridge:
         if self.follow and now - self.last_graph_check >= 0.5:
             self.last_graph_check = now
             self._check_graph(now)
-            if self.left:
-                return
         if self.finished:
             self._maybe_exit(now)
             return

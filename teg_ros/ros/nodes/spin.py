@@ -50,9 +50,9 @@ def spin_events(nodes, timeout_s: float = 0.5) -> None:
     SingleThreadedExecutor 921, and the hand-written wait-set loop that spun the nodes before
     (it read rclpy's private node and time-source lists; 40 ms batch wait) 997-1,008 -- not
     the 20 % faster that would keep a loop of our own. Again with today's nodes (3
-    interleaved pairs): that loop 2,185-2,482 steps/s, this executor 2,161-2,330. The loop here is spin_once with a timeout: the
-    executor's own spin() runs no callback, timer or subscription, and ignores the shutdown
-    of its context (rclpy 7.1 of the venv). It serves no guard condition (it refuses them):
+    interleaved pairs): that loop 2,185-2,482 steps/s, this executor 2,161-2,330. The loop
+    here is spin_once with a timeout: the executor's own spin() runs no callback, timer or
+    subscription, and ignores the shutdown of its context (rclpy 7.1 of the venv). It serves no guard condition (it refuses them):
     the recorder's stop is a flag its timer reads."""
     from rclpy.experimental import EventsExecutor
 
