@@ -29,6 +29,15 @@
   - heartbeatPeriod 100 ms (default 3 s): a sample lost anyway is repaired in a tenth of a
     second, well inside the recorder's clock_grace_s. Fast DDS sends periodic heartbeats
     only while a writer has unacknowledged samples, so an idle graph sends none.
+  - publishMode ASYNCHRONOUS (rmw_fastrtps's own default is synchronous): a write only
+    queues the sample, and the writer's Fast DDS thread sends what has queued. A node
+    publishes the steps of a wake-up in a burst; sent synchronously, each sample was
+    pushed to each reader's SHM port on its own, waking that reader's receive thread
+    once per sample. Measured on the graph (WLTC, 20 Hz, 4 s mid-run, perf stat of all 8
+    processes, 2 pairs): context switches per step and process 2.1-4.2 -> 0.5-1.6, CPU per
+    step 1,059 -> 930 and 720 -> 671 us, steps done in the same 4 s +9 to +15 %. teg_ros
+    sets RMW_FASTRTPS_PUBLICATION_MODE=AUTO beside this file (teg_ros.ros.ros_env), which
+    tells rmw_fastrtps to take the mode from here; a user's own value of it wins.
   rmw_fastrtps (Jazzy) loads this file's default profiles, creates its participant from the
   default participant profile, and starts each writer from the default data-writer QoS,
   setting the ROS QoS of the topic (history, depth, reliability, durability) over it
@@ -59,6 +68,11 @@
       </rtps>
     </participant>
     <data_writer profile_name="teg_ros_writer" is_default_profile="true">
+      <qos>
+        <publishMode>
+          <kind>ASYNCHRONOUS</kind>
+        </publishMode>
+      </qos>
       <times>
         <heartbeatPeriod>
           <sec>0</sec>

@@ -120,7 +120,14 @@ def test_isolated_env_and_domain_lease():
     assert env == {"PATH": "/bin", "ROS_DOMAIN_ID": "42",
                    "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
                    "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp",
-                   "FASTRTPS_DEFAULT_PROFILES_FILE": str(FASTDDS_PROFILE)}
+                   "FASTRTPS_DEFAULT_PROFILES_FILE": str(FASTDDS_PROFILE),
+                   "RMW_FASTRTPS_PUBLICATION_MODE": "AUTO"}  # the profile's mode (asynchronous)
+    # a user's own publication mode, and a user's own profile, are left as they are
+    mine = isolated_env(42, base={"RMW_FASTRTPS_PUBLICATION_MODE": "SYNCHRONOUS"})
+    assert mine["RMW_FASTRTPS_PUBLICATION_MODE"] == "SYNCHRONOUS"
+    theirs = isolated_env(42, base={"FASTRTPS_DEFAULT_PROFILES_FILE": "/elsewhere/profile.xml"})
+    assert theirs["FASTRTPS_DEFAULT_PROFILES_FILE"] == "/elsewhere/profile.xml"
+    assert "RMW_FASTRTPS_PUBLICATION_MODE" not in theirs
     with pytest.raises(ValueError):
         isolated_env(233)
     assert all(1 <= free_domain_id() <= 232 for _ in range(50))

@@ -53,11 +53,17 @@ DISCOVERY_VARS = ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS", "ROS_DISCOVERY_SERVE
 FASTDDS_PROFILES_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
 #: teg_ros's Fast DDS profile (SHM port queue, segment size, heartbeat period).
 FASTDDS_PROFILE = SHIPPED_CONFIG_DIR / "fastdds.xml"
+#: rmw_fastrtps's choice of publication mode: AUTO takes it from the profile (its writers
+#: publish asynchronously, config/fastdds.xml says why); unset, rmw_fastrtps publishes
+#: synchronously whatever the profile says.
+PUBLICATION_MODE_ENV = "RMW_FASTRTPS_PUBLICATION_MODE"
 
 
 def use_fastdds_profile(env: MutableMapping[str, str] | None = None) -> str:
     """Point ``env`` (default ``os.environ``) at :data:`FASTDDS_PROFILE`, unless it already
-    names a profile file (a user's own profile wins); the file in use.
+    names a profile file (a user's own profile wins); the file in use. With the profile,
+    :data:`PUBLICATION_MODE_ENV` is set to AUTO unless it is set already, so that the
+    profile's publication mode is the one used.
 
     Call it before rclpy.init: Fast DDS reads the variable when the first participant of
     the process is made.
@@ -65,6 +71,8 @@ def use_fastdds_profile(env: MutableMapping[str, str] | None = None) -> str:
     env = os.environ if env is None else env
     given = env.get(FASTDDS_PROFILES_ENV, "").strip()
     if given:
+        if Path(given).resolve() == FASTDDS_PROFILE.resolve():  # ours, passed on (a by-hand command)
+            env.setdefault(PUBLICATION_MODE_ENV, "AUTO")
         return given
     if not FASTDDS_PROFILE.is_file():
         from teg_ros.errors import InputError
@@ -73,6 +81,7 @@ def use_fastdds_profile(env: MutableMapping[str, str] | None = None) -> str:
                          "restore config/fastdds.xml from the repository, or set "
                          f"{FASTDDS_PROFILES_ENV} to a Fast DDS profile of your own")
     env[FASTDDS_PROFILES_ENV] = str(FASTDDS_PROFILE)
+    env.setdefault(PUBLICATION_MODE_ENV, "AUTO")
     return str(FASTDDS_PROFILE)
 
 
