@@ -51,7 +51,7 @@ DISCOVERY_VARS = ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS", "ROS_DISCOVERY_SERVE
 
 #: The variable Fast DDS 2.14 (ROS 2 Jazzy) reads its default XML profiles file from.
 FASTDDS_PROFILES_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
-#: teg_ros's Fast DDS profile (SHM port queue, segment size, heartbeat period).
+#: teg_ros's Fast DDS profile (SHM port queue, segment size, heartbeat period, publication mode).
 FASTDDS_PROFILE = SHIPPED_CONFIG_DIR / "fastdds.xml"
 #: rmw_fastrtps's choice of publication mode: AUTO takes it from the profile (its writers
 #: publish asynchronously, config/fastdds.xml says why); unset, rmw_fastrtps publishes
