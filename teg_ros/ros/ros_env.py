@@ -70,19 +70,17 @@ def use_fastdds_profile(env: MutableMapping[str, str] | None = None) -> str:
     """
     env = os.environ if env is None else env
     given = env.get(FASTDDS_PROFILES_ENV, "").strip()
-    if given:
-        if Path(given).resolve() == FASTDDS_PROFILE.resolve():  # ours, passed on (a by-hand command)
-            env.setdefault(PUBLICATION_MODE_ENV, "AUTO")
-        return given
-    if not FASTDDS_PROFILE.is_file():
-        from teg_ros.errors import InputError
+    if not given:
+        if not FASTDDS_PROFILE.is_file():
+            from teg_ros.errors import InputError
 
-        raise InputError(str(FASTDDS_PROFILE), "is missing",
-                         "restore config/fastdds.xml from the repository, or set "
-                         f"{FASTDDS_PROFILES_ENV} to a Fast DDS profile of your own")
-    env[FASTDDS_PROFILES_ENV] = str(FASTDDS_PROFILE)
-    env.setdefault(PUBLICATION_MODE_ENV, "AUTO")
-    return str(FASTDDS_PROFILE)
+            raise InputError(str(FASTDDS_PROFILE), "is missing",
+                             "restore config/fastdds.xml from the repository, or set "
+                             f"{FASTDDS_PROFILES_ENV} to a Fast DDS profile of your own")
+        given = env[FASTDDS_PROFILES_ENV] = str(FASTDDS_PROFILE)
+    if Path(given).resolve() == FASTDDS_PROFILE.resolve():  # ours, set here or passed on (a by-hand command)
+        env.setdefault(PUBLICATION_MODE_ENV, "AUTO")
+    return given
 
 
 def isolated_env(domain_id: int, base: Mapping[str, str] | None = None) -> dict[str, str]:
