@@ -290,7 +290,7 @@ class RunWatch:
             recorded = _ready_value(self.ready_dir, "recorder", RECORDED_SUFFIX, int)
             if recorded is not None and recorded != self.last_recorded:
                 self.last_recorded = recorded
-                if recorded < done * self.messages_per_step + 1:
+                if recorded < done * self.messages_per_step + 1:  # + the run's one /run_info
                     self.last_progress = now
         return done
 

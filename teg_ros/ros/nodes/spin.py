@@ -9,8 +9,8 @@ import time
 from typing import Any, Callable
 
 from teg_ros.errors import TegRosError
-from teg_ros.ros.nodes.common import EXIT_FAILURE, EXIT_INPUT, LAUNCHER_PID_ENV, _report_ready, _steady_clock, \
-    leave_spin
+from teg_ros.ros.nodes.common import EXIT_FAILURE, EXIT_INPUT, LAUNCHER_PID_ENV, READY_DIR_ENV, _report_ready, \
+    _steady_clock, leave_spin
 from teg_ros.ros.nodes.lossless import watch_inputs
 
 
@@ -52,8 +52,9 @@ def spin_events(nodes, timeout_s: float = 0.5) -> None:
     the 20 % faster that would keep a loop of our own. Again with today's nodes (3
     interleaved pairs): that loop 2,185-2,482 steps/s, this executor 2,161-2,330. The loop
     here is spin_once with a timeout: the executor's own spin() runs no callback, timer or
-    subscription, and ignores the shutdown of its context (rclpy 7.1 of the venv). It serves no guard condition (it refuses them):
-    the recorder's stop is a flag its timer reads."""
+    subscription, and ignores the shutdown of its context (rclpy 7.1 of the venv). It
+    serves no guard condition (it refuses them): the recorder's stop is a flag its timer
+    reads."""
     from rclpy.experimental import EventsExecutor
 
     _spin_until_shutdown(EventsExecutor(context=nodes[0].context), nodes, timeout_s)
@@ -103,8 +104,6 @@ def _check_ready_dir(name: str) -> None:
     (launch.by_hand_command); on another machine it does not exist: then the node runs as
     one started without it (its writers settle instead of reading the readers' files)."""
     import os
-
-    from teg_ros.ros.nodes.common import READY_DIR_ENV
 
     ready_dir = os.environ.get(READY_DIR_ENV)
     if ready_dir and not os.path.isdir(ready_dir):
