@@ -118,3 +118,28 @@ def test_the_spin_ends_on_a_signal(isolated_ros_env, sig):
     assert proc.returncode == 0, out
     lines = [json.loads(x) for x in out.splitlines() if x.startswith("{")]
     assert lines[-1]["ticks"] >= 5, out  # a 0.1 s steady timer ran during the second
+
+
+def test_a_sigint_inside_a_callback_ends_the_spin_after_it(isolated_ros_env):
+    """The launcher's stop (SIGINT) can come while a node is inside a callback (the player,
+    in its last /fuel callback at the end of a run): the callback ends, then the node leaves
+    with 0, and no "[FATAL] Exception in ... callback" is logged (nodes.common.StopSignal)."""
+    helper = Path(__file__).resolve().parent / "helpers" / "slow_callback_node.py"
+    proc = subprocess.Popen([sys.executable, str(helper)], env=isolated_ros_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 30
+        line = ""
+        while "in_callback" not in line and time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            assert line or proc.poll() is None, "the node left before its callback"
+        assert "in_callback" in line
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+    assert proc.returncode == 0, out
+    assert '{"callback_done": true}' in out, out
+    assert "FATAL" not in out and "Traceback" not in out, out

@@ -227,6 +227,34 @@ def _report_started(node) -> None:
     _write_ready_file(node, STARTED_SUFFIX, repr(time.monotonic()), "the launcher dates the start by its first /fuel")
 
 
+class StopSignal:
+    """SIGINT (Ctrl-C; the launcher's stop of a node) in a node process (nodes.spin.run_node
+    installs :meth:`handle`). Where the process is outside the spin's callbacks it is
+    KeyboardInterrupt at once, as Python's own handler gives it. Inside a callback it would
+    end the callback half done, and rclpy's executor logs it as "[FATAL] Exception in
+    'subscriptions' callback" with a traceback: seen when the launcher stopped the player,
+    at the normal end of a run, inside its last /fuel callback. There it is kept until the
+    callback returns, and the spin loop raises it (nodes.spin); a wait inside a callback
+    raises it at once (:meth:`raise_if_requested`, nodes.lossless)."""
+
+    def __init__(self) -> None:
+        self.in_callbacks = False  # set by the spin loop around each executor turn
+        self.requested = False
+
+    def handle(self, signum, frame) -> None:
+        if not self.in_callbacks:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def raise_if_requested(self) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+
+
+#: The process's stop signal (one node process, one spin).
+STOP = StopSignal()
+
+
 def leave_spin(node) -> None:
     """End the node's spin from inside one of its callbacks, as a normal end: its context
     is shut down and the spin loop (nodes.spin) ends with ExternalShutdownException

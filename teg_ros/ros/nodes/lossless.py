@@ -13,7 +13,7 @@ import time
 
 from teg_ros.ros import msgs
 from teg_ros.ros.nodes.common import BY_HAND_SUFFIX, INPUTS_SUFFIX, PROGRESS_PERIOD_S, PROGRESS_SUFFIX, READY_DIR_ENV, \
-    GraphError, _report_started, _steady_clock, _write_ready_file
+    STOP, GraphError, _report_started, _steady_clock, _write_ready_file
 from teg_ros.ros.nodes.messages import msg_class
 from teg_ros.ros.run_identity import step_and_run_id
 
@@ -102,6 +102,7 @@ class LosslessPublisher:
     def wait_for_subscribers(self) -> None:
         deadline = time.monotonic() + self.startup_timeout_s
         while not self.poll():
+            STOP.raise_if_requested()
             if time.monotonic() > deadline:
                 raise GraphError(f"{self.topic}: only {self.pub.get_subscription_count()} of {self.need} subscribers "
                                  f"matched after {self.startup_timeout_s:g} s: {self.missing_readers()}")
@@ -151,6 +152,7 @@ class LosslessPublisher:
         next_note = start + 2.0
         held_since = None
         while True:
+            STOP.raise_if_requested()
             infos = self.node.get_subscriptions_info_by_topic(self.topic)
             present = {info.node_name for info in infos}
             now = time.monotonic()
@@ -183,6 +185,7 @@ class LosslessPublisher:
                 self.pub.publish(msg)
                 return
             except RCLError:  # KEEP_ALL history full: a reader lags; wait and retry
+                STOP.raise_if_requested()
                 now = time.monotonic()
                 if deadline is None:
                     deadline = now + self.publish_timeout_s

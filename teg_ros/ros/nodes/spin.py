@@ -4,13 +4,14 @@ run_node, which starts rclpy, makes the node, reports it to the launcher and spi
 
 from __future__ import annotations
 
+import signal
 import sys
 import time
 from typing import Any, Callable
 
 from teg_ros.errors import TegRosError
-from teg_ros.ros.nodes.common import EXIT_FAILURE, EXIT_INPUT, LAUNCHER_PID_ENV, READY_DIR_ENV, _report_ready, \
-    _steady_clock, leave_spin
+from teg_ros.ros.nodes.common import EXIT_FAILURE, EXIT_INPUT, LAUNCHER_PID_ENV, READY_DIR_ENV, STOP, \
+    _report_ready, _steady_clock, leave_spin
 from teg_ros.ros.nodes.lossless import watch_inputs
 
 
@@ -68,7 +69,12 @@ def _spin_until_shutdown(executor, nodes, timeout_s: float) -> None:
     for n in nodes:
         executor.add_node(n)
     while nodes[0].context.ok():
-        executor.spin_once(timeout_sec=timeout_s)
+        STOP.in_callbacks = True  # a SIGINT now waits for the callback to return (StopSignal)
+        try:
+            executor.spin_once(timeout_sec=timeout_s)
+        finally:
+            STOP.in_callbacks = False
+        STOP.raise_if_requested()
     raise ExternalShutdownException()
 
 
@@ -126,6 +132,9 @@ def run_node(name: str, factory: Callable[[Any], Any], args: list[str] | None = 
     use_fastdds_profile()  # a node started by hand gets the launcher's transport limits too
     _check_ready_dir(name)
     rclpy.init(args=args)
+    # after rclpy's own handler: a SIGINT inside a callback ends the spin once it returns
+    # (StopSignal); a node that stops its own way (the recorder) installs its handler over it
+    signal.signal(signal.SIGINT, STOP.handle)
     node = None
     code = 0
     try:
