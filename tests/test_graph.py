@@ -52,15 +52,15 @@ def cycle_csv(path: Path, seconds: int, initial_state: str) -> Path:
 
 
 def children_of(pid: int) -> list[int]:
+    """The child processes of pid, from each of its threads' /proc children list (a thread
+    that forks is the child's parent): a few small reads, cheap enough to repeat while a
+    graph starts (a scan of every /proc/N/stat is not, on a busy machine)."""
     out = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                stat = (d / "stat").read_text()
-            except OSError:
-                continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
-                out.append(int(d.name))
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            out.extend(int(c) for c in (task / "children").read_text().split())
+        except OSError:
+            continue
     return out
 
 
@@ -603,10 +603,14 @@ def test_a_recorder_that_lags_past_the_last_step_is_no_stall(ros_domain_id, tmp_
     held: list[int] = []
 
     def hold_back_the_recorder() -> None:
-        begun.wait()  # once the run has begun: held back at start-up, it holds back the start
+        # found during start-up: a run of 300 steps can end before a scan of /proc begun at
+        # its first step finds the recorder
         while not stop.is_set() and not held:
             held.extend(p for p in children_of(proc.pid) if "teg_ros.ros.recorder" in cmdline(p))
-            time.sleep(0.01)
+            time.sleep(0.05)
+        # held back only once the run is under way: each writer's first publish waits for the
+        # recorder's readers to match, and a recorder stopped then stalls the first steps
+        begun.wait()
         while not stop.is_set():
             try:
                 os.kill(held[0], signal.SIGSTOP)
@@ -627,8 +631,8 @@ def test_a_recorder_that_lags_past_the_last_step_is_no_stall(ros_domain_id, tmp_
             err_lines.append(text)
             if n_steps is None and (m := re.search(r", (\d+) steps, bag ", text)):
                 n_steps = int(m.group(1))  # the launcher's first line: the run's steps
-            if re.search(r"graph: \d+/\d+ steps", text):
-                begun.set()
+            if (m := re.search(r"graph: (\d+)/(\d+) steps", text)) and int(m.group(1)) >= int(m.group(2)) // 10:
+                begun.set()  # a tenth done: every writer has published (and matched the recorder) long since
             if last_step_at is None and f"{n_steps}/{n_steps} steps" in text:
                 last_step_at = time.monotonic()
         out = proc.stdout.read()

@@ -379,9 +379,12 @@ class RunWatch:
 
     def _check_stall(self, now: float, names: set[str], done: int) -> None:
         cfg = self.cfg
-        # before the first step the nodes may still be setting up (imports, model, the
-        # physics kernels loaded or compiled): the start-up time is allowed on top
-        allowed = cfg.stall_timeout_s + (cfg.startup_timeout_s if self.first_step_s is None else 0.0)
+        # until the first step is done the nodes may still be setting up (imports, model, the
+        # physics kernels loaded or compiled) and each writer's first publish waits for its
+        # readers to match: the start-up time is allowed on top. (Not only until the player
+        # sends step 0: on a loaded 2-CPU machine step 0 has taken more than 1.5 s to pass
+        # through the graph, and a short --stall-timeout then failed a sound run.)
+        allowed = cfg.stall_timeout_s + (cfg.startup_timeout_s if done == 0 else 0.0)
         if self.seen != self.expected or now - self.last_progress <= allowed:
             return
         if done >= self.prep.n_steps:
