@@ -43,6 +43,10 @@ def stamp_ns(raw: bytes) -> int:
     return max(sec, 0) * 1_000_000_000 + nsec
 
 
+#: At most this many messages of one topic in a row (the others wait no longer than that).
+TAKE_BOUND = 256
+
+
 class Recorder:
     def __init__(self, node) -> None:
         from teg_ros.ros.bag_writer import BagWriter
@@ -122,9 +126,14 @@ class Recorder:
         while more and not self.closed:
             more = False
             self.report_recorded(time.monotonic())  # this loop can run for seconds while a lagging recorder catches up
+            # each topic's queue up to a bound, then the next: a round robin over the nine
+            # topics took three times as often as there were messages (most topics are empty
+            # at any turn; an empty take costs as much as a full one)
             for sub, handler in zip(self.subs, self.handlers):
-                raw = take_one(sub)
-                if raw is not None:
+                for _ in range(TAKE_BOUND):
+                    raw = take_one(sub)
+                    if raw is None:
+                        break
                     handler(raw)
                     more = True
 
