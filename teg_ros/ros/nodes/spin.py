@@ -62,20 +62,20 @@ def spin_events(nodes, timeout_s: float = 0.5) -> None:
 
 
 def _spin_until_shutdown(executor, nodes, timeout_s: float) -> None:
-    """spin_once with a timeout until the nodes' context shuts down, then
-    ExternalShutdownException (as rclpy's spin() would end)."""
-    from rclpy.executors import ExternalShutdownException
-
+    """spin_once with a timeout until the nodes' context shuts down: then spin_once raises
+    ExternalShutdownException (both executors, at once or within the wait), as rclpy's
+    spin() ends. The loop asks the context nothing itself: Context.ok() takes ~1.3 us and
+    the loop turns once per message (2-3 per step and node)."""
     for n in nodes:
         executor.add_node(n)
-    while nodes[0].context.ok():
+    spin_once = executor.spin_once
+    while True:
         STOP.in_callbacks = True  # a SIGINT now waits for the callback to return (StopSignal)
         try:
-            executor.spin_once(timeout_sec=timeout_s)
+            spin_once(timeout_sec=timeout_s)
         finally:
             STOP.in_callbacks = False
         STOP.raise_if_requested()
-    raise ExternalShutdownException()
 
 
 def spin_single_threaded(nodes, timeout_s: float = 0.5) -> None:
