@@ -100,3 +100,29 @@ def test_clock_encoder_gives_rclpys_clock():
 def test_step_encoder_refuses_a_type_outside_the_step_protocol():
     with pytest.raises(TegRosError, match="RunInfo: not a message of the step protocol"):
         StepEncoder("teg_msgs/msg/RunInfo")
+
+
+@pytest.mark.parametrize("raw, why", [
+    (b"", "empty"),
+    (b"\x00\x01\x00\x00\x01\x02", "truncated"),
+    (None, "trailing bytes"),
+    (None, "big-endian"),
+])
+def test_decoder_refuses_what_the_typestore_refuses(raw, why):
+    """Bytes that are no message of the type: rosbags' SerdeError, as Decoder promises;
+    big-endian CDR (valid, never from rclpy here) reads as the same message."""
+    from rosbags.serde import SerdeError
+
+    topic = "/coolant"
+    dec = Decoder(_type(topic))
+    good = StepEncoder(_type(topic), run_id=5).encode({}, 3, (1, 2))
+    if why == "big-endian":
+        store = msgs.typestore()
+        big = bytes(store.serialize_cdr(dec.decode(good), _type(topic), little_endian=False))
+        assert big[:2] == b"\x00\x00"
+        assert dec.decode(big) == dec.decode(good)
+        return
+    if why == "trailing bytes":
+        raw = good + b"\x00" * 16
+    with pytest.raises(SerdeError):
+        dec.decode(raw)
