@@ -60,6 +60,7 @@ STUDY_CASES = (
     Case("F_v eps 0.3", {"exhaust.view_factor_emissivity": 0.3}),
     Case("manifold-head conduction 3 W/(m2 K)", {"exhaust.engine_conduction_w_m2_k": 3.0}),
     Case("hot contact 0.5 W/K per module", {"teg_module.thermal_contact_conductance_hot_w_k": 0.5}),
+    Case("R_ct 0.02 ohm (module at 1.45 W/cm3)", {"teg_module.electrical_contact_resistance_ohm": 0.02}),
 )
 
 
