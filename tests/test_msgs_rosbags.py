@@ -144,3 +144,23 @@ def test_docs_topics_md_in_sync(capsys):
 
     rc = msgs.main(["--check-docs", str(REPO_ROOT / "docs" / "topics.md")])
     assert rc == 0, capsys.readouterr().err
+
+
+def test_the_contract_names_every_reader_of_the_step_nodes():
+    """Each step node's INPUTS are the topics whose contract lists it as a subscriber, and
+    its OUTPUTS those it publishes: a writer waits for the readers the contract names before
+    its first message (nodes.lossless.LosslessPublisher), so a node that reads a topic the
+    contract does not give it can miss the first steps (the exhaust's /coolant did: a graph
+    stuck at step 0 now and then, its /coolant buffer holding steps 1-2047)."""
+    import importlib
+
+    from teg_ros.ros import msgs
+
+    for name in ("engine", "exhaust", "coolant", "teg", "electrical", "fuel"):
+        module = importlib.import_module(f"teg_ros.ros.nodes.{name}")
+        cls = next(v for v in vars(module).values() if isinstance(v, type) and getattr(v, "INPUTS", None)
+                   and v.__module__ == module.__name__)
+        reads = {s.topic for s in msgs.TOPICS if name in s.subscribers and s.topic not in ("/clock",)}
+        writes = {s.topic for s in msgs.TOPICS if s.publisher == name}
+        assert set(cls.INPUTS) == reads, f"{name}: reads {sorted(cls.INPUTS)}, the contract gives it {sorted(reads)}"
+        assert set(cls.OUTPUTS) == writes, f"{name}: writes {sorted(cls.OUTPUTS)}, the contract {sorted(writes)}"

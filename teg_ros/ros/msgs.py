@@ -7,7 +7,7 @@ from (see :func:`msg_dir`), so the bag side and the DDS side cannot drift apart.
 
 Topics (one message per step at the player's fixed rate, default 10 Hz; /run_info once):
 player -> /cycle -> engine, fuel; engine -> /engine -> exhaust, coolant, electrical, fuel;
-exhaust -> /exhaust -> teg; coolant -> /coolant -> teg; teg -> /teg -> electrical;
+exhaust -> /exhaust -> teg; coolant -> /coolant -> exhaust, teg; teg -> /teg -> electrical;
 electrical -> /electrical -> fuel; fuel -> /fuel -> player (step acknowledgement);
 player -> /clock -> every node (use_sim_time); player -> /run_info (latched). The recorder
 subscribes to every topic. :data:`TOPICS` is the machine-readable form.
@@ -91,8 +91,9 @@ TOPICS: tuple[TopicSpec, ...] = (
         "the hot-side input of the TEG: gas mass flow and temperature at its inlet",
     ),
     TopicSpec(
-        "/coolant", _t("CoolantState"), "coolant", ("teg", "recorder"), QOS_LOSSLESS,
-        "the cold-side input of the TEG: coolant flow and temperature at its inlet",
+        "/coolant", _t("CoolantState"), "coolant", ("exhaust", "teg", "recorder"), QOS_LOSSLESS,
+        "the engine coolant's state: its temperature for the exhaust line's head conduction, "
+        "and the cold-side input of the TEG (coolant flow and temperature at its inlet)",
     ),
     TopicSpec(
         "/teg", _t("TegState"), "teg", ("electrical", "recorder"), QOS_LOSSLESS,
