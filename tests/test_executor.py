@@ -100,11 +100,15 @@ def test_a_publisher_that_waits_for_no_reader_can_wait_for_the_known_ones(probe_
         rclpy.try_shutdown(context=ctx)
 
 
+@pytest.mark.parametrize("executor", ["events", "single"])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_the_spin_ends_on_a_signal(isolated_ros_env, sig):
+def test_the_spin_ends_on_a_signal(isolated_ros_env, sig, executor):
     """The executor's own spin() would not end on a shutdown; spin_events' loop does, with a
-    timer firing meanwhile (the helper prints its count of timer calls, then leaves 0)."""
-    proc = subprocess.Popen([sys.executable, str(HELPER), "--count", "1000"], env=isolated_ros_env,
+    timer firing meanwhile (the helper prints its count of timer calls, then leaves 0). So
+    does spin_single_threaded's (the DAQ bridge's), whose executor fails with RCLError when
+    spun on the shut-down context (SIGTERM): the same end, not a traceback."""
+    proc = subprocess.Popen([sys.executable, str(HELPER), "--count", "1000", "--executor", executor],
+                            env=isolated_ros_env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         assert json.loads(proc.stdout.readline()) == {"ready": True}
@@ -118,6 +122,26 @@ def test_the_spin_ends_on_a_signal(isolated_ros_env, sig):
     assert proc.returncode == 0, out
     lines = [json.loads(x) for x in out.splitlines() if x.startswith("{")]
     assert lines[-1]["ticks"] >= 5, out  # a 0.1 s steady timer ran during the second
+
+
+@pytest.mark.parametrize("executor", ["events", "single"])
+def test_a_node_that_leaves_from_its_timer_ends_its_spin(isolated_ros_env, executor):
+    """A node's own end (nodes.common.leave_spin from a callback: the DAQ bridge once every
+    step is sent) ends the spin with 0 under either executor; rclpy's SingleThreadedExecutor
+    spun on the shut-down context fails making its timeout timer (RCLError), which the
+    loop takes for the same end."""
+    proc = subprocess.Popen([sys.executable, str(HELPER), "--count", "1000", "--executor", executor,
+                             "--leave-after-ticks", "3"], env=isolated_ros_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        out, _ = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+    assert proc.returncode == 0, out
+    assert "Traceback" not in out, out
+    assert [json.loads(x) for x in out.splitlines() if x.startswith("{")][-1] == {"ticks": 3}, out
 
 
 def test_a_sigint_inside_a_callback_ends_the_spin_after_it(isolated_ros_env):

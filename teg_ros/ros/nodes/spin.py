@@ -62,17 +62,28 @@ def spin_events(nodes, timeout_s: float = 0.5) -> None:
 
 
 def _spin_until_shutdown(executor, nodes, timeout_s: float) -> None:
-    """spin_once with a timeout until the nodes' context shuts down: then spin_once raises
-    ExternalShutdownException (both executors, at once or within the wait), as rclpy's
-    spin() ends. The loop asks the context nothing itself: Context.ok() takes ~1.3 us and
-    the loop turns once per message (2-3 per step and node)."""
+    """spin_once with a timeout until the nodes' context shuts down, then
+    ExternalShutdownException, as rclpy's spin() ends. The loop asks the context nothing
+    per turn (Context.ok() takes ~1.3 us and the loop turns once per message, 2-3 per step
+    and node): the EventsExecutor raises ExternalShutdownException itself, at once or
+    within its wait; rclpy 7.1's SingleThreadedExecutor, spun on a shut-down context, fails
+    making its timeout timer (RCLError 'the given context is not valid'), which is the same
+    end and is raised as it."""
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
     for n in nodes:
         executor.add_node(n)
+    context = nodes[0].context
     spin_once = executor.spin_once
     while True:
         STOP.in_callbacks = True  # a SIGINT now waits for the callback to return (StopSignal)
         try:
             spin_once(timeout_sec=timeout_s)
+        except _rclpy.RCLError:
+            if context.ok():
+                raise
+            raise ExternalShutdownException() from None
         finally:
             STOP.in_callbacks = False
         STOP.raise_if_requested()
