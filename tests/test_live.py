@@ -63,6 +63,29 @@ def test_a_port_in_use_is_refused_before_the_run(tmp_path, short_cycle):
     assert not (tmp_path / "bag").exists()
 
 
+def test_the_launcher_starts_a_run_only_once_its_viewer_serves(tmp_path, ros_domain_id):
+    """LiveChild.wait_serving returns once the viewer's server takes connections (the graph
+    starts its nodes after it: a short replay was once over before a client could subscribe),
+    and names the viewer's error when it cannot serve."""
+    env = isolated_env(ros_domain_id)
+    port = free_port()
+    first = live.LiveChild(f"127.0.0.1:{port}", env, tmp_path / "first")
+    second = live.LiveChild(f"127.0.0.1:{port}", env, tmp_path / "second")
+    (tmp_path / "first").mkdir()
+    (tmp_path / "second").mkdir()
+    try:
+        first.start()
+        assert first.wait_serving(RUN_TIMEOUT_S) is None, first.log_text()
+        with socket.create_connection(("127.0.0.1", port), timeout=1.0):
+            pass  # the server listens as soon as the wait returns
+        second.start()  # the same port: its server cannot bind
+        why = second.wait_serving(RUN_TIMEOUT_S)
+        assert why is not None and f"live 127.0.0.1:{port}" in why and "cannot be served" in why, why
+    finally:
+        for child in (first, second):
+            child.stop()
+
+
 # -- a run served live ---------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")

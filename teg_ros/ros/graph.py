@@ -233,6 +233,9 @@ def run_graph(cfg: GraphConfig, prepared: Prepared | None = None) -> GraphResult
     old_handlers = {sig: signal.signal(sig, on_stop) for sig in (signal.SIGINT, signal.SIGTERM)} \
         if _main_thread() else {}
     try:
+        if viewer is not None and (why := viewer.wait_serving()) is not None:
+            print(f"teg-ros graph: the live view on {viewer.host}:{viewer.port} does not serve ({why}); "
+                  "the run starts without it", file=sys.stderr, flush=True)
         _start_nodes(cfg, prep, env, log_dir, params_file, procs, logs)
         monitor = Monitor(env, started_ms)
         watch = RunWatch(cfg, prep, procs, monitor, ready_dir, log_dir, params_file, domain_id, t0)

@@ -64,6 +64,8 @@ MAX_RATE_HZ = 80.0  # messages per topic and second forwarded at most (a second'
 POLL_S = 0.05
 VIEWER_NICENESS = 10  # the live view's process under the launcher (LiveChild): the run comes first
 BACKLOG = 1024  # messages per connected client in the SDK's server
+SERVING_LINE = "live view: serving"  # the viewer's log line once its server listens (LiveChild.wait_serving)
+SERVING_TIMEOUT_S = 30.0  # the launcher's wait for it (its start-up took up to ~5 s at nice 10 on a loaded machine)
 #: The shipped Foxglove layout (its panels name topics and fields of the contract: tests/test_live.py).
 LAYOUT = SHIPPED_CONFIG_DIR / "foxglove" / "teg_ros_layout.json"
 
@@ -379,7 +381,7 @@ def main(argv: list[str] | None = None) -> int:
         report_path = str(declare(node, "report", ""))
         bag = str(declare(node, "bag", ""))
         view = LiveView(node, host, port, depth, bag=Path(bag) if bag else None, max_rate_hz=max_rate_hz)
-        print(f"live view: serving the run on {view.url} (Foxglove: open connection -> Foxglove WebSocket)",
+        print(f"{SERVING_LINE} the run on {view.url} (Foxglove: open connection -> Foxglove WebSocket)",
               file=sys.stderr, flush=True)
         last_check = time.monotonic()
         while not stop and rclpy.ok():
@@ -446,6 +448,20 @@ class LiveChild:
             self.proc = subprocess.Popen(self.command(), env=self.env, stdin=subprocess.DEVNULL, stdout=log,
                                          stderr=subprocess.STDOUT, start_new_session=True,
                                          preexec_fn=lambda: os.nice(VIEWER_NICENESS))
+
+    def wait_serving(self, timeout_s: float = SERVING_TIMEOUT_S) -> str | None:
+        """Wait until the viewer serves (its log's ``live view: serving`` line): a run started
+        before would be partly or, if short, wholly over before a client could subscribe.
+        None once it serves; else why not (it ended, or not within ``timeout_s``)."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            if SERVING_LINE in self.log_text():
+                return None
+            if (why := self.failed()) is not None:
+                return why
+            if time.monotonic() > deadline:
+                return f"not serving after {timeout_s:g} s"
+            time.sleep(0.05)
 
     def failed(self) -> str | None:
         """The live view's error if its process has ended on its own, else None."""
