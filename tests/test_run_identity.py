@@ -114,6 +114,6 @@ def test_a_node_by_hand_with_other_parameters_is_refused_and_one_with_the_runs_j
     assert wrong.returncode == 2, wrong.stderr[-2000:]
     assert re.search(r"node 'teg': its parameters differ from those of run \d+: "
                      r"teg\.modules_across_flow = 10(\.0)? here, 8(\.0)? in the run", wrong.stderr), wrong.stderr
-    assert launcher.returncode == 0, err[-3000:]
+    assert launcher.returncode == 0, err[-3000:] + "\nthe node by hand:\n" + by_hand.stderr.read()[-3000:]
     assert json.loads(out) == simulate.simulate(str(cycle), "S1", overrides={"teg.modules_across_flow": 8}).summary()
     assert by_hand.returncode == 0 and left_after_s < 15, by_hand.stderr.read()[-2000:]

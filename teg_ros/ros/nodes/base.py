@@ -225,7 +225,8 @@ def _watch_run_end(node, joined: bool = False) -> None:
     """A node started by hand (no launcher started it): say so, and leave once the run is
     over -- its player was in the graph and has left it for 2 s -- instead of waiting for a
     Ctrl-C long after the launcher has ended. ``joined``: the node has the /run_info of its
-    run already, so the player was there: a short run may end before the first check."""
+    run already, so the player was there: a short run may end before the first check. The
+    player is there while its node name or a /run_info writer is in the graph."""
     import os
 
     if not started_by_hand():
@@ -236,7 +237,10 @@ def _watch_run_end(node, joined: bool = False) -> None:
     state = {"seen": joined, "gone_since": None}
 
     def check() -> None:
-        present = "player" in node.get_node_names()
+        # the player's node name, or its /run_info writer (the one this node joined through):
+        # on a loaded machine a participant's node names arrived seconds after its endpoints,
+        # and a node by hand that had joined left at step 0 ("its player left the graph")
+        present = "player" in node.get_node_names() or node.count_publishers("/run_info") > 0
         if present:
             if not state["seen"]:
                 log.info("the run's player is there")
