@@ -616,7 +616,11 @@ class DaqBridge:
             self._leave_stopped(self.stopping)
 
     def player_present(self) -> bool:
-        return "player" in self.node.get_node_names()
+        """The graph's player is there: its node name, or its /run_info writer (the one this
+        bridge joined through). On a loaded machine a participant's node names came seconds
+        after its endpoints: a bridge gone stale 1.7 s after joining found no 'player' and
+        left without waiting for the graph to finish the steps it had published."""
+        return "player" in self.node.get_node_names() or self.node.count_publishers("/run_info") > 0
 
     def _leave_stopped(self, reason: str) -> None:
         self.log.error(f"DAQ bridge stops: {reason}")
