@@ -140,7 +140,7 @@ _counter = itertools.count()
 
 
 def _preferred_domain_id() -> int:
-    """Worker w of n starts its ids in its own slice of 1..232, one more per lease."""
+    """Worker w of n starts its ids in its own slice of 1..101, one more per lease."""
     index, count = _worker()
     span = DOMAIN_ID_MAX - DOMAIN_ID_MIN + 1
     stride = max(span // count, 1)

@@ -65,6 +65,9 @@ def test_parse_datagram():
     (b"t=x;a=1", "not a number"),
     (b"t=nan;a=1", "not finite"),
     (b"t=inf;a=1", "not finite"),
+    # the head of a Fast DDS participant announcement (RTPS 2.3, vendor 01.0f), as a bridge
+    # on port 0 in domain 118 once received on port 36918, that domain's unicast port
+    (b"RTPS\x02\x03\x01\x0f\x01\x0f\xa4\x1b\x00\x00", r"RTPS \(DDS\) packet.*ROS_DOMAIN_ID at 0-101"),
 ])
 def test_parse_datagram_malformed(data, why):
     with pytest.raises(daq_input.MalformedSample, match=why):

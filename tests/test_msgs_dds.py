@@ -130,9 +130,21 @@ def test_isolated_env_and_domain_lease():
     assert "RMW_FASTRTPS_PUBLICATION_MODE" not in theirs
     with pytest.raises(ValueError):
         isolated_env(233)
-    assert all(1 <= free_domain_id() <= 232 for _ in range(50))
-    with DomainLease(232) as a, DomainLease(232) as b:
-        # a held id is skipped, wrapping within 1..232 (ids held by concurrent tests too)
-        assert a == 232 and 1 <= b < 232
-    with DomainLease(232) as c:
-        assert c == 232  # released on exit
+    assert isolated_env(232)["ROS_DOMAIN_ID"] == "232"  # a user's own id may be any ROS 2 allows
+    assert all(1 <= free_domain_id() <= 101 for _ in range(50))
+    with DomainLease(101) as a, DomainLease(101) as b:
+        # a held id is skipped, wrapping within 1..101 (ids held by concurrent tests too)
+        assert a == 101 and 1 <= b < 101
+    with DomainLease(101) as c:
+        assert c == 101  # released on exit
+
+
+def test_the_leased_domains_ports_lie_below_the_ephemeral_ports():
+    """A leased domain's DDS ports (the RTPS port formula: 7400 + 250 id + 10/11 + 2 per
+    participant; the user ports 7400 + 250 id + 0/1) stay below this machine's ephemeral
+    range, so no socket bound to port 0 (the DAQ bridge's, the tests') gets one, for up to
+    50 participants per domain."""
+    from teg_ros.ros.ros_env import DOMAIN_ID_MAX
+
+    low = int(Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()[0])
+    assert 7400 + 250 * DOMAIN_ID_MAX + 11 + 2 * 50 < low, (DOMAIN_ID_MAX, low)

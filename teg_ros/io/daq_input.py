@@ -26,6 +26,10 @@ def parse_datagram(data: bytes, timestamp: str = "t") -> tuple[float, dict[str, 
     newline or ``;`` allowed. The values stay text: each channel checks its own. Raises
     MalformedSample when the datagram is not text, an item has no ``=`` or no name, a name
     comes twice, or the timestamp is missing or not a finite number."""
+    if data[:4] == b"RTPS":  # a DDS packet: the bridge's port is one of a ROS domain's
+        raise MalformedSample("an RTPS (DDS) packet: the bridge's port is a DDS port of a ROS domain on this host "
+                              "(7400 + 250 id + a small offset); give the bridge another port, and keep "
+                              "ROS_DOMAIN_ID at 0-101 (above, DDS ports lie in the range port 0 draws from)")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError:

@@ -42,9 +42,15 @@ if TYPE_CHECKING:  # pragma: no cover
 RMW_IMPLEMENTATION = "rmw_fastrtps_cpp"
 
 #: Domain ids handed out by :func:`free_domain_id` and :class:`DomainLease`. 0 is the
-#: default domain of every ROS 2 process started without ROS_DOMAIN_ID, so it is avoided.
+#: default domain of every ROS 2 process started without ROS_DOMAIN_ID, so it is avoided;
+#: above 101 a domain's DDS ports (7400 + 250 id + ...) lie in Linux's ephemeral range
+#: (32768-60999), which the OS hands to any socket bound to port 0: a DAQ bridge on port 0
+#: in domain 118 got port 36918, a participant's unicast port of that domain, and counted
+#: its RTPS packets as malformed datagrams. ROS 2's "About Domain ID" page: 0-101 are safe.
 DOMAIN_ID_MIN = 1
-DOMAIN_ID_MAX = 232
+DOMAIN_ID_MAX = 101
+#: The highest id ROS 2 can use at all (the UDP port limit); a user's own id may be up to it.
+DOMAIN_ID_LIMIT = 232
 
 # Variables that would widen or redirect discovery; dropped from the inherited environment.
 DISCOVERY_VARS = ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS", "ROS_DISCOVERY_SERVER")
@@ -93,8 +99,8 @@ def isolated_env(domain_id: int, base: Mapping[str, str] | None = None) -> dict[
     ROS_STATIC_PEERS and ROS_DISCOVERY_SERVER.
     """
     domain_id = int(domain_id)
-    if not 0 <= domain_id <= DOMAIN_ID_MAX:
-        raise ValueError(f"ROS_DOMAIN_ID must be in 0..{DOMAIN_ID_MAX}, got {domain_id}")
+    if not 0 <= domain_id <= DOMAIN_ID_LIMIT:
+        raise ValueError(f"ROS_DOMAIN_ID must be in 0..{DOMAIN_ID_LIMIT}, got {domain_id}")
     env = dict(os.environ if base is None else base)
     for var in DISCOVERY_VARS:
         env.pop(var, None)
@@ -106,7 +112,7 @@ def isolated_env(domain_id: int, base: Mapping[str, str] | None = None) -> dict[
 
 
 def free_domain_id() -> int:
-    """Draw a domain id in 1..232 that is unlikely to collide with another run.
+    """Draw a domain id in 1..101 that is unlikely to collide with another run.
 
     Mixes the process id into a random draw, so processes started at the same moment (e.g.
     pytest-xdist workers) do not draw alike. It is a draw, not a reservation: use
@@ -128,7 +134,7 @@ class DomainLease:
 
     Each id has a lock file under ``<tmp>/teg_ros-domain-locks``; acquiring takes an
     exclusive non-blocking ``flock`` on the first free id, starting at ``preferred`` (or a
-    :func:`free_domain_id` draw) and going up, wrapping in 1..232. The kernel drops the lock
+    :func:`free_domain_id` draw) and going up, wrapping in 1..101. The kernel drops the lock
     when the holder exits, even on kill -9, so no stale reservation survives a crash.
 
     Use as a context manager or call :meth:`release`::
