@@ -14,7 +14,7 @@ from typing import Any
 
 from teg_ros.ros import msgs
 from teg_ros.ros.nodes.common import LAUNCHER_PID_ENV, READY_DIR_ENV, STALL_NOTE_S, WAITING_SUFFIX, _steady_clock, \
-    _write_ready_file, batch_wait, graph_options, leave_spin, run_context
+    _write_ready_file, batch_wait, graph_options, leave_spin, player_present, run_context
 from teg_ros.ros.nodes.lossless import LosslessPublisher, take_one, watch_readiness
 from teg_ros.ros.nodes.membership import RunMembership
 from teg_ros.ros.nodes.messages import message_kinds, msg_class, stamp_pair
@@ -237,10 +237,7 @@ def _watch_run_end(node, joined: bool = False) -> None:
     state = {"seen": joined, "gone_since": None}
 
     def check() -> None:
-        # the player's node name, or its /run_info writer (the one this node joined through):
-        # on a loaded machine a participant's node names arrived seconds after its endpoints,
-        # and a node by hand that had joined left at step 0 ("its player left the graph")
-        present = "player" in node.get_node_names() or node.count_publishers("/run_info") > 0
+        present = player_present(node)
         if present:
             if not state["seen"]:
                 log.info("the run's player is there")

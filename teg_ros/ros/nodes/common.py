@@ -263,6 +263,15 @@ def leave_spin(node) -> None:
     node.context.try_shutdown()
 
 
+def player_present(node) -> bool:
+    """The run's player is in the graph: its node name, or its /run_info writer (through
+    which a node by hand or the DAQ bridge joined the run). On a loaded machine a
+    participant's node names came seconds after its endpoints: a node by hand that had
+    joined took the player as gone and left at step 0, and a stale DAQ bridge left without
+    waiting for the graph to finish the steps it had published."""
+    return "player" in node.get_node_names() or node.count_publishers("/run_info") > 0
+
+
 def _write_ready_file(node, suffix: str, text: str, if_not: str) -> None:
     """Write ``<ready dir>/<node name><suffix>`` (READY_DIR_ENV, set by the launcher)
     atomically; where it cannot be written, warn with ``if_not`` (what happens instead)."""

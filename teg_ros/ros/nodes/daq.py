@@ -44,7 +44,7 @@ from typing import Any
 
 from teg_ros.io import daq, daq_input, daq_map
 from teg_ros.errors import InputError, TegRosError
-from teg_ros.ros.nodes.common import GraphError, declare, graph_options
+from teg_ros.ros.nodes.common import GraphError, declare, graph_options, player_present
 from teg_ros.ros.nodes.lossless import LosslessPublisher, watch_readiness
 from teg_ros.ros.nodes.messages import fill, msg_class, stamp_of
 from teg_ros.ros.nodes.membership import RunMembership
@@ -560,7 +560,7 @@ class DaqBridge:
 
     def _check_graph(self, now: float) -> None:
         """Follow mode: the graph's player came and went (the launcher stopped the run)."""
-        present = self.player_present()
+        present = player_present(self.node)
         if present:
             self.player_seen = True
             self.player_missing_since = None
@@ -599,7 +599,7 @@ class DaqBridge:
         """End the run. Behind a graph that is still running, first let it finish the steps
         already published (up to drain_timeout_s): the launcher tears the graph down as soon
         as this node leaves, and the steps still in its pipeline would be lost to the bag."""
-        if self.follow and self.published > self.fuel_steps and self.player_present():
+        if self.follow and self.published > self.fuel_steps and player_present(self.node):
             self.stopping = reason
             self.stop_deadline = time.monotonic() + self.drain_timeout_s
             self.log.error(f"DAQ bridge stops: {reason}; waiting for the graph to finish the "
@@ -610,17 +610,10 @@ class DaqBridge:
     def _drain(self, now: float) -> None:
         if self.fuel_steps >= self.published:
             self._leave_stopped(self.stopping)
-        if now >= self.stop_deadline or not self.player_present():
+        if now >= self.stop_deadline or not player_present(self.node):
             self.log.warning(f"the graph accounted {self.fuel_steps} of the {self.published} step(s) published "
                              f"(drain_timeout_s {self.drain_timeout_s:g} s)")
             self._leave_stopped(self.stopping)
-
-    def player_present(self) -> bool:
-        """The graph's player is there: its node name, or its /run_info writer (the one this
-        bridge joined through). On a loaded machine a participant's node names came seconds
-        after its endpoints: a bridge gone stale 1.7 s after joining found no 'player' and
-        left without waiting for the graph to finish the steps it had published."""
-        return "player" in self.node.get_node_names() or self.node.count_publishers("/run_info") > 0
 
     def _leave_stopped(self, reason: str) -> None:
         self.log.error(f"DAQ bridge stops: {reason}")
