@@ -19,14 +19,27 @@ import pytest
 HELPER = Path(__file__).resolve().parent / "helpers" / "sim_clock_node.py"
 
 
-@pytest.fixture
-def probe_node(isolated_ros_env):
-    proc = subprocess.Popen([sys.executable, str(HELPER), "--count", "4"], env=isolated_ros_env,
+def _start(env, *args, helper: Path = HELPER) -> subprocess.Popen:
+    """The helper node (sim_clock_node.py unless ``helper``), its output (both streams) as text."""
+    return subprocess.Popen([sys.executable, str(helper), *args], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    yield proc
+
+
+def _reap(proc: subprocess.Popen) -> None:
     if proc.poll() is None:
         proc.kill()
     proc.wait()
+
+
+def _json_lines(out: str) -> list:
+    return [json.loads(x) for x in out.splitlines() if x.startswith("{")]
+
+
+@pytest.fixture
+def probe_node(isolated_ros_env):
+    proc = _start(isolated_ros_env, "--count", "4")
+    yield proc
+    _reap(proc)
 
 
 def test_sim_time_node_follows_clock(probe_node, ros_domain_id):
@@ -66,8 +79,7 @@ def test_sim_time_node_follows_clock(probe_node, ros_domain_id):
         out, _ = probe_node.communicate(timeout=20)
     finally:
         rclpy.try_shutdown(context=ctx)
-    lines = [json.loads(x) for x in out.splitlines() if x.startswith("{")]
-    assert lines[:4] == expected, out
+    assert _json_lines(out)[:4] == expected, out
 
 
 def test_a_publisher_that_waits_for_no_reader_can_wait_for_the_known_ones(probe_node, ros_domain_id):
@@ -107,21 +119,16 @@ def test_the_spin_ends_on_a_signal(isolated_ros_env, sig, executor):
     timer firing meanwhile (the helper prints its count of timer calls, then leaves 0). So
     does spin_single_threaded's (the DAQ bridge's), whose executor fails with RCLError when
     spun on the shut-down context (SIGTERM): the same end, not a traceback."""
-    proc = subprocess.Popen([sys.executable, str(HELPER), "--count", "1000", "--executor", executor],
-                            env=isolated_ros_env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = _start(isolated_ros_env, "--count", "1000", "--executor", executor)
     try:
         assert json.loads(proc.stdout.readline()) == {"ready": True}
         time.sleep(1.0)
         proc.send_signal(sig)
         out, _ = proc.communicate(timeout=10)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-        proc.wait()
+        _reap(proc)
     assert proc.returncode == 0, out
-    lines = [json.loads(x) for x in out.splitlines() if x.startswith("{")]
-    assert lines[-1]["ticks"] >= 5, out  # a 0.1 s steady timer ran during the second
+    assert _json_lines(out)[-1]["ticks"] >= 5, out  # a 0.1 s steady timer ran during the second
 
 
 @pytest.mark.parametrize("executor", ["events", "single"])
@@ -130,18 +137,14 @@ def test_a_node_that_leaves_from_its_timer_ends_its_spin(isolated_ros_env, execu
     step is sent) ends the spin with 0 under either executor; rclpy's SingleThreadedExecutor
     spun on the shut-down context fails making its timeout timer (RCLError), which the
     loop takes for the same end."""
-    proc = subprocess.Popen([sys.executable, str(HELPER), "--count", "1000", "--executor", executor,
-                             "--leave-after-ticks", "3"], env=isolated_ros_env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = _start(isolated_ros_env, "--count", "1000", "--executor", executor, "--leave-after-ticks", "3")
     try:
         out, _ = proc.communicate(timeout=30)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-        proc.wait()
+        _reap(proc)
     assert proc.returncode == 0, out
     assert "Traceback" not in out, out
-    assert [json.loads(x) for x in out.splitlines() if x.startswith("{")][-1] == {"ticks": 3}, out
+    assert _json_lines(out)[-1] == {"ticks": 3}, out
 
 
 def test_a_sigint_inside_a_callback_ends_the_spin_after_it(isolated_ros_env):
@@ -149,8 +152,7 @@ def test_a_sigint_inside_a_callback_ends_the_spin_after_it(isolated_ros_env):
     in its last /fuel callback at the end of a run): the callback ends, then the node leaves
     with 0, and no "[FATAL] Exception in ... callback" is logged (nodes.common.StopSignal)."""
     helper = Path(__file__).resolve().parent / "helpers" / "slow_callback_node.py"
-    proc = subprocess.Popen([sys.executable, str(helper)], env=isolated_ros_env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = _start(isolated_ros_env, helper=helper)
     try:
         deadline = time.monotonic() + 30
         line = ""
@@ -161,9 +163,7 @@ def test_a_sigint_inside_a_callback_ends_the_spin_after_it(isolated_ros_env):
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=10)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-        proc.wait()
+        _reap(proc)
     assert proc.returncode == 0, out
     assert '{"callback_done": true}' in out, out
     assert "FATAL" not in out and "Traceback" not in out, out
