@@ -102,27 +102,24 @@ def test_step_encoder_refuses_a_type_outside_the_step_protocol():
         StepEncoder("teg_msgs/msg/RunInfo")
 
 
-@pytest.mark.parametrize("raw, why", [
-    (b"", "empty"),
-    (b"\x00\x01\x00\x00\x01\x02", "truncated"),
-    (None, "trailing bytes"),
-    (None, "big-endian"),
-])
-def test_decoder_refuses_what_the_typestore_refuses(raw, why):
-    """Bytes that are no message of the type: rosbags' SerdeError, as Decoder promises;
-    big-endian CDR (valid, never from rclpy here) reads as the same message."""
+def _good_coolant() -> tuple[Decoder, bytes]:
+    return Decoder(_type("/coolant")), StepEncoder(_type("/coolant"), run_id=5).encode({}, 3, (1, 2))
+
+
+@pytest.mark.parametrize("bad", ["empty", "truncated", "trailing bytes"])
+def test_decoder_refuses_what_the_typestore_refuses(bad):
+    """Bytes that are no message of the type: rosbags' SerdeError, as Decoder promises."""
     from rosbags.serde import SerdeError
 
-    topic = "/coolant"
-    dec = Decoder(_type(topic))
-    good = StepEncoder(_type(topic), run_id=5).encode({}, 3, (1, 2))
-    if why == "big-endian":
-        store = msgs.typestore()
-        big = bytes(store.serialize_cdr(dec.decode(good), _type(topic), little_endian=False))
-        assert big[:2] == b"\x00\x00"
-        assert dec.decode(big) == dec.decode(good)
-        return
-    if why == "trailing bytes":
-        raw = good + b"\x00" * 16
+    dec, good = _good_coolant()
+    raw = {"empty": b"", "truncated": b"\x00\x01\x00\x00\x01\x02", "trailing bytes": good + b"\x00" * 16}[bad]
     with pytest.raises(SerdeError):
         dec.decode(raw)
+
+
+def test_decoder_reads_big_endian_cdr_as_the_same_message():
+    """Big-endian CDR (valid, never from rclpy here) reads as the same message."""
+    dec, good = _good_coolant()
+    big = bytes(msgs.typestore().serialize_cdr(dec.decode(good), _type("/coolant"), little_endian=False))
+    assert big[:2] == b"\x00\x00"
+    assert dec.decode(big) == dec.decode(good)
