@@ -41,7 +41,7 @@ def _watch_launcher(node) -> None:
 PROFILE_DIR_ENV = "TEG_ROS_PROFILE_DIR"
 
 
-def spin_events(nodes, timeout_s: float = 0.5) -> None:
+def spin_events(nodes, timeout_s: float = 0.2) -> None:
     """Spin ``nodes`` with rclpy's EventsExecutor (rclpy.experimental) until the context is
     shut down; then ExternalShutdownException (SIGTERM, rclpy.shutdown), and SIGINT's
     KeyboardInterrupt or a callback's exception pass through, as ``spin()`` lets them.
@@ -51,35 +51,43 @@ def spin_events(nodes, timeout_s: float = 0.5) -> None:
     SingleThreadedExecutor 921, and the hand-written wait-set loop that spun the nodes before
     (it read rclpy's private node and time-source lists; 40 ms batch wait) 997-1,008 -- not
     the 20 % faster that would keep a loop of our own. Again with today's nodes (3
-    interleaved pairs): that loop 2,185-2,482 steps/s, this executor 2,161-2,330. The loop
-    here is spin_once with a timeout: the executor's own spin() runs no callback, timer or
-    subscription, and ignores the shutdown of its context (rclpy 7.1 of the venv). It
-    serves no guard condition (it refuses them): the recorder's stop is a flag its timer
-    reads."""
+    interleaved pairs): that loop 2,185-2,482 steps/s, this executor 2,161-2,330.
+
+    The executor runs in C++ for ``timeout_s`` at a time (spin_until_future_complete on a
+    future nothing completes): a turn of spin_once serves one event, and its round trip
+    through Python cost 9 us of CPU per event against 5.8 us here (a burst of 1,000 raw
+    messages, one process); a node has 2-3 events per step (its inputs and /clock). The
+    executor's own spin() runs no callback, timer or subscription, and ignores the shutdown
+    of its context (rclpy 7.1 of the venv). It serves no guard condition (it refuses them):
+    the recorder's stop is a flag its timer reads. A SIGINT inside a callback ends the spin
+    within ``timeout_s`` of the callback's return (StopSignal)."""
     from rclpy.experimental import EventsExecutor
+    from rclpy.task import Future
 
-    _spin_until_shutdown(EventsExecutor(context=nodes[0].context), nodes, timeout_s)
+    executor = EventsExecutor(context=nodes[0].context)
+    never = Future()  # completed by nothing: each turn lasts timeout_s
+    _spin_until_shutdown(executor, nodes, timeout_s,
+                         lambda timeout_sec: executor.spin_until_future_complete(never, timeout_sec))
 
 
-def _spin_until_shutdown(executor, nodes, timeout_s: float) -> None:
-    """spin_once with a timeout until the nodes' context shuts down, then
-    ExternalShutdownException, as rclpy's spin() ends. The loop asks the context nothing
-    per turn (Context.ok() takes ~1.3 us and the loop turns once per message, 2-3 per step
-    and node): the EventsExecutor raises ExternalShutdownException itself, at once or
-    within its wait; rclpy 7.1's SingleThreadedExecutor, spun on a shut-down context, fails
-    making its timeout timer (RCLError 'the given context is not valid'), which is the same
-    end and is raised as it."""
+def _spin_until_shutdown(executor, nodes, timeout_s: float, turn=None) -> None:
+    """``turn(timeout_sec)`` (default: the executor's spin_once) until the nodes' context
+    shuts down, then ExternalShutdownException, as rclpy's spin() ends. The loop asks the
+    context nothing per turn (Context.ok() takes ~1.3 us): the EventsExecutor raises
+    ExternalShutdownException itself, at once or within its wait; rclpy 7.1's
+    SingleThreadedExecutor, spun on a shut-down context, fails making its timeout timer
+    (RCLError 'the given context is not valid'), which is the same end and is raised as it."""
     from rclpy.executors import ExternalShutdownException
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
     for n in nodes:
         executor.add_node(n)
     context = nodes[0].context
-    spin_once = executor.spin_once
+    turn = turn or executor.spin_once
     while True:
         STOP.in_callbacks = True  # a SIGINT now waits for the callback to return (StopSignal)
         try:
-            spin_once(timeout_sec=timeout_s)
+            turn(timeout_sec=timeout_s)
         except _rclpy.RCLError:
             if context.ok():
                 raise
