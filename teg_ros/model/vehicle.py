@@ -112,6 +112,12 @@ class VehicleParams:
         """kernel_pack with its scalar record as one row (records.row): the one-step kernels' form."""
         return (records.row(self.kernel_pack[0]),) + tuple(self.kernel_pack[1:])
 
+    @functools.cached_property
+    def friction_warm_temp_k(self) -> float:
+        """The scalar record's engine_friction_warm_temp_k as a float: a record field is read
+        in ~1.7 us, and the engine and fuel nodes read it once per step."""
+        return float(self.kernel_pack[0].engine_friction_warm_temp_k)
+
 
 def _table_of(p: ParameterSet, name: str, fix: str) -> np.ndarray:
     if name not in p:
@@ -217,7 +223,7 @@ def engine_step(v: VehicleParams, speed_m_s, accel_m_s2, grade_rad, prescribed_g
     kernels_vehicle.friction_warmup); None is a fully warm engine."""
     from teg_ros.model import kernels as KN
     vs_row, vpt, gears, fl_w, fl_t, fmap = v.step_pack
-    t_eng = v.kernel_pack[0].engine_friction_warm_temp_k if engine_temp_k is None else engine_temp_k
+    t_eng = v.friction_warm_temp_k if engine_temp_k is None else engine_temp_k
     shape, (speed, accel, grade, added, t_eng) = KN.points(vpt.shape[0], speed_m_s, accel_m_s2, grade_rad,
                                                            added_mass_kg, t_eng)
     gear = KN.points_of(prescribed_gear, shape, np.int64)
@@ -230,7 +236,7 @@ def fuel_rate_kg_s(v: VehicleParams, torque_nm, omega_rad_s, fuel_cut, engine_te
     broadcast inputs; engine_temp_k as engine_step's (None: fully warm)."""
     from teg_ros.model import kernels as KN
     vs_row, vpt, _, fl_w, fl_t, fmap = v.step_pack
-    t_eng = v.kernel_pack[0].engine_friction_warm_temp_k if engine_temp_k is None else engine_temp_k
+    t_eng = v.friction_warm_temp_k if engine_temp_k is None else engine_temp_k
     shape, (torque, omega, t_eng) = KN.points(vpt.shape[0], torque_nm, omega_rad_s, t_eng)
     cut = KN.points_of(fuel_cut, shape, np.bool_)
     return KN.fuel_kernel(vs_row, vpt, fl_w, fl_t, fmap, torque, omega, cut, t_eng).reshape(shape)
