@@ -71,6 +71,8 @@ class StepNodeBase:
         self.buffers: dict[str, dict[int, Any]] = {t: {} for t in self.INPUTS}
         self.next_step = 0
         self.pending: list[tuple[str, Any]] = []  # inputs come before the run id is known
+        self._run_id_box = [self.member.run_id or -1]  # the run id the fast path matches (_accepter)
+        self._takers = None  # built at the first take, once the subscriptions exist (take_queued)
         self._set_run_id(self.member.run_id)
         self.member.on_verified = self._on_verified
         self.decoders = {t: Decoder(msgs.topic_spec(t).msg_type) for t in self.INPUTS}
@@ -103,17 +105,12 @@ class StepNodeBase:
         return self.encoders[topic].encode(source, step, stamp_pair(stamp))
 
     def _receiver(self, topic: str):
-        decode = self.decoders[topic].decode
-        buffer = self.buffers[topic]
-        run_id = [self.member.run_id or -1]  # -1: no message matches before the run id is known
+        """The subscription callback of ``topic``: buffer the message, wait the batch wait,
+        take every message queued on the inputs, compute the steps that became complete."""
+        accept = self._accepter(topic)
 
         def receive(raw: bytes) -> None:
-            msg = decode(raw)
-            if msg.run_id == run_id[0] and msg.step >= self.next_step:  # the common case, inlined
-                buffer[msg.step] = msg
-            else:
-                self._keep(topic, msg)
-                run_id[0] = self.member.run_id
+            accept(raw)
             if self.batch_wait_s:
                 time.sleep(self.batch_wait_s)
             self.take_queued()
@@ -121,18 +118,44 @@ class StepNodeBase:
 
         return receive
 
+    def _accepter(self, topic: str):
+        """``accept(raw)``: decode a message of ``topic`` and buffer it if it is of this run
+        and not of a step done already; the common case inlined (a node takes 2-4 messages
+        a step), the rest through _keep."""
+        decode = self.decoders[topic].decode
+        buffer = self.buffers[topic]
+        run_id = self._run_id_box  # [-1] until the run id is known: no message matches it
+
+        def accept(raw: bytes) -> None:
+            msg = decode(raw)
+            if msg.run_id == run_id[0] and msg.step >= self.next_step:
+                buffer[msg.step] = msg
+            else:
+                self._keep(topic, msg)
+                run_id[0] = self.member.run_id or -1
+
+        return accept
+
     def store(self, topic: str, raw: bytes) -> None:
         self._keep(topic, self.decoders[topic].decode(raw))
 
     def take_queued(self) -> None:
-        """Take every message already queued on the inputs (one executor wake-up for many)."""
+        """Take every message already queued on the inputs (one executor wake-up for many).
+        The take is the subscription handle's own (what the executor calls before a
+        callback), outside its ``with``: that guard against a handle destroyed by another
+        thread costs ~1.2 us a take, and a node's handles live as long as its one executor
+        thread."""
+        takers = self._takers
+        if takers is None:
+            takers = self._takers = [(sub.handle.take_message, sub.msg_type, sub.raw, self._accepter(topic))
+                                     for topic, sub in self.subs.items()]
         more = True
         while more:
             more = False
-            for topic, sub in self.subs.items():
-                msg = take_one(sub)
-                if msg is not None:
-                    self.store(topic, msg)
+            for take, msg_type, raw, accept in takers:
+                got = take(msg_type, raw)
+                if got is not None:
+                    accept(got[0])
                     more = True
 
     def drain(self) -> None:
