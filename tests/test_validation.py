@@ -92,6 +92,21 @@ def test_cold_start_costs_fuel_as_published():
     assert cold > hot
 
 
+def test_warm_up_friction_falls_with_the_oil_viscosity_as_published(s1):
+    """Burke, Brace, Hawley & Pegg (Proc. IMechE D 224 (2010) 681-704, a review of engine
+    thermal management): warming an engine from 50 to 80 degC lowers its friction by 44 %,
+    its oil viscosity being 67 % lower. The model's friction multiplier (the running
+    kernel, friction_warmup) over the same step: the viscosity falls by 60 % (the 5W-30 of
+    config/vehicle.yaml) and the friction by 31 % (the exponent 0.4): the same effect, a
+    weaker one (docs/validation.md, "Cold start")."""
+    from teg_ros.model.kernels_vehicle import friction_warmup
+
+    vs = VehicleParams.from_parameters(s1).kernel_pack[0]
+    drop = 1.0 - friction_warmup(vs, 353.15) / friction_warmup(vs, 323.15)
+    _row("warm-up friction, 50 -> 80 degC [% lower]", 100.0 * drop, "44 % lower (Burke et al. 2010)")
+    assert 0.2 <= drop <= 0.5
+
+
 def test_module_power_density_at_the_test_rig_difference(s1):
     """The module at 665 / 300 K across its legs (the 365 K difference of the paper's
     benchmark), matched load: against the 1.4 W/cm^3 (Yang et al.) and more than 1.5 W/cm^3
