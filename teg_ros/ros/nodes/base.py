@@ -72,10 +72,10 @@ class StepNodeBase:
         self.next_step = 0
         self.pending: list[tuple[str, Any]] = []  # inputs come before the run id is known
         self._run_id_box = [self.member.run_id or -1]  # the run id the fast path matches (_accepter)
-        self._takers = None  # built at the first take, once the subscriptions exist (take_queued)
         self._set_run_id(self.member.run_id)
         self.member.on_verified = self._on_verified
         self.decoders = {t: Decoder(msgs.topic_spec(t).msg_type) for t in self.INPUTS}
+        self.accepters = {topic: self._accepter(topic) for topic in self.INPUTS}
         self.subs = {topic: node.create_subscription(msg_class(topic), topic, self._receiver(topic), qos_lossless(),
                                                      raw=True)
                      for topic in self.INPUTS}
@@ -107,7 +107,7 @@ class StepNodeBase:
     def _receiver(self, topic: str):
         """The subscription callback of ``topic``: buffer the message, wait the batch wait,
         take every message queued on the inputs, compute the steps that became complete."""
-        accept = self._accepter(topic)
+        accept = self.accepters[topic]
 
         def receive(raw: bytes) -> None:
             accept(raw)
@@ -136,26 +136,15 @@ class StepNodeBase:
 
         return accept
 
-    def store(self, topic: str, raw: bytes) -> None:
-        self._keep(topic, self.decoders[topic].decode(raw))
-
     def take_queued(self) -> None:
-        """Take every message already queued on the inputs (one executor wake-up for many).
-        The take is the subscription handle's own (what the executor calls before a
-        callback), outside its ``with``: that guard against a handle destroyed by another
-        thread costs ~1.2 us a take, and a node's handles live as long as its one executor
-        thread."""
-        takers = self._takers
-        if takers is None:
-            takers = self._takers = [(sub.handle.take_message, sub.msg_type, sub.raw, self._accepter(topic))
-                                     for topic, sub in self.subs.items()]
+        """Take every message already queued on the inputs (one executor wake-up for many)."""
         more = True
         while more:
             more = False
-            for take, msg_type, raw, accept in takers:
-                got = take(msg_type, raw)
-                if got is not None:
-                    accept(got[0])
+            for topic, sub in self.subs.items():
+                raw = take_one(sub)
+                if raw is not None:
+                    self.accepters[topic](raw)
                     more = True
 
     def drain(self) -> None:

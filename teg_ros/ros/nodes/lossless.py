@@ -233,9 +233,11 @@ def watch_inputs(node) -> None:
 
 def take_one(sub):
     """The next queued message of a subscription, or None: what the executor would hand to
-    the callback next, taken directly (the executor's wake-up costs far more than a take)."""
-    with sub.handle:
-        got = sub.handle.take_message(sub.msg_type, sub.raw)
+    the callback next, taken directly (the executor's wake-up costs far more than a take).
+    The handle's take is called outside its ``with``: that guard against a handle destroyed
+    by another thread cost ~1.2 us of a take's 1.95 us, and every caller takes on the one
+    thread that spins and destroys its node."""
+    got = sub.handle.take_message(sub.msg_type, sub.raw)
     return None if got is None else got[0]
 
 
